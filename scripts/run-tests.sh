@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# The test job: installs what is missing, then builds and runs the whole suite twice:
+# a Release build (tests, benchmarks, examples, the install/find_package consumer), and an
+# AddressSanitizer + UndefinedBehaviorSanitizer build with warnings as errors.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+bash scripts/install-deps.sh
+jobs=$(nproc)
+start=$SECONDS
+
+echo "== drtr: release build and tests"
+cmake -S . -B build/release -G Ninja -DCMAKE_BUILD_TYPE=Release -DDRTR_BUILD_TESTS=ON \
+      -DDRTR_BUILD_EXAMPLES=ON -DDRTR_BUILD_BENCHMARKS=ON -DDRTR_INSTALL=ON -DDRTR_WERROR=ON \
+      -DDRTR_REQUIRE_DATA=ON >/dev/null
+cmake --build build/release -j "$jobs"
+ctest --test-dir build/release --output-on-failure -j "$jobs"
+
+echo "== drtr: AddressSanitizer + UBSan build and tests"
+cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DDRTR_SANITIZE=ON \
+      -DDRTR_BUILD_TESTS=ON -DDRTR_BUILD_EXAMPLES=ON -DDRTR_BUILD_BENCHMARKS=OFF \
+      -DDRTR_INSTALL=OFF -DDRTR_WERROR=ON -DDRTR_REQUIRE_DATA=ON >/dev/null
+cmake --build build/asan -j "$jobs"
+ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
+  ctest --test-dir build/asan --output-on-failure -j "$jobs"
+
+echo "== drtr: all tests passed in $((SECONDS - start)) s"

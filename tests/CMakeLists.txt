@@ -1,0 +1,45 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+if(NOT EXISTS "${DRTR_DATA_DIR_ABS}/navtech")
+  if(DRTR_REQUIRE_DATA)
+    message(FATAL_ERROR "DRTR_DATA_DIR=${DRTR_DATA_DIR_ABS} has no navtech/ folder")
+  endif()
+  message(WARNING "DRTR_DATA_DIR=${DRTR_DATA_DIR_ABS} not found: tests on real data will skip")
+endif()
+
+# All unit and integration tests in one executable: header-only templates compile slowly, so
+# few link steps. DRTR_TEST_SOURCES narrows it while developing one module.
+set(DRTR_ALL_TEST_SOURCES
+  test_se2.cpp
+  test_core.cpp
+  test_png.cpp
+  test_boreas.cpp
+  test_colossus.cpp)
+if(DRTR_BUILD_EXAMPLES)
+  list(APPEND DRTR_ALL_TEST_SOURCES test_cli.cpp)  # runs the drtr program
+endif()
+set(DRTR_TEST_SOURCES "${DRTR_ALL_TEST_SOURCES}" CACHE STRING "Test sources to build")
+
+add_executable(drtr_tests ${DRTR_TEST_SOURCES})
+target_link_libraries(drtr_tests PRIVATE drtr::drtr drtr_project_options GTest::gtest_main)
+target_compile_definitions(drtr_tests PRIVATE DRTR_DATA_DIR="${DRTR_DATA_DIR_ABS}")
+target_include_directories(drtr_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)
+if(DRTR_BUILD_EXAMPLES)
+  add_dependencies(drtr_tests drtr)
+  target_compile_definitions(drtr_tests PRIVATE DRTR_PROGRAM="$<TARGET_FILE:drtr>")
+endif()
+gtest_discover_tests(drtr_tests DISCOVERY_TIMEOUT 60)
+
+
+if(DRTR_INSTALL)
+  # Installs this build into a scratch prefix and builds tests/consumer against it.
+  add_test(NAME consumer.find_package
+    COMMAND ${CMAKE_COMMAND}
+      -DDRTR_BINARY_DIR=${PROJECT_BINARY_DIR}
+      -DCONSUMER_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+      -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer
+      -DCMAKE_CXX_COMPILER=${CMAKE_CXX_COMPILER}
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
+  set_tests_properties(consumer.find_package PROPERTIES TIMEOUT 600)
+endif()
