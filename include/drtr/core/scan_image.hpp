@@ -80,17 +80,20 @@ struct ScanImage {
            ErrorCode::kInconsistent,
            what + ": per-azimuth arrays do not have one entry per image row (" + std::to_string(n) +
                ")");
+    // Plain branches: the messages are built only when something is wrong.
     int wraps = 0;
     for (std::size_t i = 0; i < n; ++i) {
-      ensure(encoder[i] < sensor.encoder_size, ErrorCode::kInconsistent,
-             what + ": azimuth " + std::to_string(i) + " has encoder count " +
-                 std::to_string(encoder[i]) + ", beyond the " + sensor.name + " encoder size " +
-                 std::to_string(sensor.encoder_size));
+      if (encoder[i] >= sensor.encoder_size)
+        throw Error(ErrorCode::kInconsistent,
+                    what + ": azimuth " + std::to_string(i) + " has encoder count " +
+                        std::to_string(encoder[i]) + ", beyond the " + sensor.name +
+                        " encoder size " + std::to_string(sensor.encoder_size));
       if (i == 0) continue;
-      ensure(time_us[i] > time_us[i - 1], ErrorCode::kInconsistent,
-             what + ": azimuth times are not increasing at row " + std::to_string(i) + " (" +
-                 std::to_string(time_us[i - 1]) + " us then " + std::to_string(time_us[i]) +
-                 " us)");
+      if (time_us[i] <= time_us[i - 1])
+        throw Error(ErrorCode::kInconsistent,
+                    what + ": azimuth times are not increasing at row " + std::to_string(i) +
+                        " (" + std::to_string(time_us[i - 1]) + " us then " +
+                        std::to_string(time_us[i]) + " us)");
       if (encoder[i] <= encoder[i - 1]) ++wraps;
     }
     ensure(wraps <= 1, ErrorCode::kInconsistent,

@@ -292,7 +292,7 @@ std::vector<std::uint8_t> encode_polar_png(const ScanImage<Scalar>& scan,
     row[10] = flag ? 255 : 0;
     for (int m = 0; m < bins; ++m) {
       const double v = static_cast<double>(scan.intensity(n, m));
-      if (!(v >= -0.5 && v < 255.5))
+      if (!(v > -0.5 && v < 255.5))
         throw Error(ErrorCode::kInvalidArgument,
                     "intensity " + std::to_string(v) + " at azimuth " + std::to_string(n) +
                         ", bin " + std::to_string(m) + " does not fit an 8-bit polar PNG");
