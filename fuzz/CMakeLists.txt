@@ -7,6 +7,7 @@ endif()
 foreach(name fuzz_polar_png fuzz_colossus)
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE drtr::drtr)
+  target_compile_definitions(${name} PRIVATE FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION)
   target_compile_options(${name} PRIVATE -g -O1 -fsanitize=fuzzer,address,undefined
                          -fno-sanitize-recover=all)
   target_link_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)

@@ -6,6 +6,7 @@
 
 #include <fstream>
 
+#include "drtr/io/colossus_encoder.hpp"
 #include "drtr/io/polar_png.hpp"
 #include "run_program.hpp"
 
@@ -67,6 +68,90 @@ TEST(CliInfo, BadFilesExitWithOneAndNameTheProblem) {
     EXPECT_NE(r.err.find(c.expect), std::string::npos) << r.err;
     EXPECT_TRUE(r.out.empty()) << r.out;
   }
+}
+
+// Three RAS6 revolutions as a radar streams them, the first starting mid-rotation.
+std::vector<std::uint8_t> ras6_capture(std::vector<ScanImagef>* full_scans) {
+  const SensorParameters sensor = sensor_parameters<RAS6>();
+  std::vector<std::uint8_t> bytes;
+  std::int64_t t = 1733239501859565LL;
+  std::uint16_t sweep = 0;
+  for (int k = 0; k < 3; ++k) {
+    const int first = k == 0 ? 250 : 0;  // the capture starts at azimuth 250
+    auto scan = ScanImagef::zeros(sensor, sensor.azimuths - first, sensor.bins);
+    for (int n = 0; n < scan.azimuths(); ++n) {
+      const int a = first + n;
+      scan.encoder[n] = static_cast<std::uint16_t>(7 + 14 * a);
+      scan.angle[n] = encoder_to_angle<float>(scan.encoder[n], sensor.encoder_size);
+      scan.time_us[n] = t;
+      t += 625;
+      scan.up_chirp[n] = (sweep + n) % 2 == 0;
+      for (int m = (a * 7) % 50; m < sensor.bins; m += 50) scan.intensity(n, m) = float((a + m) % 256);
+    }
+    ColossusScanEncodeOptions options;
+    options.include_configuration = k == 0;
+    const auto part = encode_scan_stream(scan, sweep, 8, options);
+    bytes.insert(bytes.end(), part.begin(), part.end());
+    sweep = static_cast<std::uint16_t>(sweep + scan.azimuths());
+    if (k > 0) full_scans->push_back(scan);
+  }
+  return bytes;
+}
+
+TEST(CliConvert, WritesEveryCompleteRevolutionAsABoreasPng) {
+  test::ScratchDir dir("cli_convert");
+  std::vector<ScanImagef> scans;
+  const auto bytes = ras6_capture(&scans);
+  const std::string capture = dir.file("capture.bin");
+  write_file_atomically(capture, bytes);
+  const auto r = run_drtr("convert " + quote(capture) + " --out " + quote(dir.file("seq")));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["sensor"], "RAS6");
+  EXPECT_EQ(j["scans_written"], 2);
+  EXPECT_EQ(j["partial_scans_skipped"], 1);
+  EXPECT_EQ(j["lost_azimuths"], 0);
+  for (const auto& scan : scans) {
+    const std::string png = dir.file("seq/radar/" + polar_png_file_name(scan, ScanNaming::kMidScan));
+    const ScanImagef back = read_polar_png(png);
+    EXPECT_EQ(back.time_us, scan.time_us);
+    EXPECT_EQ(back.encoder, scan.encoder);
+    EXPECT_EQ(back.up_chirp, scan.up_chirp);
+    EXPECT_TRUE(back.intensity == scan.intensity);
+  }
+}
+
+TEST(CliConvert, DamagedStreamsExitWithOneAndNameOffsetAndProblem) {
+  test::ScratchDir dir("cli_convert_bad");
+  std::vector<ScanImagef> scans;
+  const auto good = ras6_capture(&scans);
+  auto bad_signature = good;
+  bad_signature[3] ^= 0xff;
+  auto oversized = good;
+  oversized[18] = 0x7f;  // payload size field of the first message: ~2 GB
+  const std::vector<std::uint8_t> truncated(good.begin(), good.end() - 100);
+  struct Case {
+    const char* name;
+    std::vector<std::uint8_t> bytes;
+    const char* expect;
+  } cases[] = {{"bad_signature.bin", bad_signature, "byte 0"},
+               {"oversized.bin", oversized, "payload"},
+               {"truncated.bin", truncated, "truncated"},
+               {"empty.bin", {}, "no"}};
+  for (const auto& c : cases) {
+    const std::string path = dir.file(c.name);
+    write_file_atomically(path, c.bytes);
+    const auto r = run_drtr("convert " + quote(path) + " --out " + quote(dir.file("out")));
+    EXPECT_EQ(r.exit_code, 1) << c.name << ": " << r.err;
+    EXPECT_NE(r.err.find(path), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find(c.expect), std::string::npos) << c.name << ": " << r.err;
+  }
+  // With --resync the damaged first message is skipped and the revolutions after it survive.
+  const std::string path = dir.file("bad_signature.bin");
+  const auto r = run_drtr("convert --resync --sensor RAS6 " + quote(path) + " --out " + quote(dir.file("resync")));
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("warning"), std::string::npos) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["scans_written"], 2);
 }
 
 TEST(Cli, HelpAndUsageErrors) {

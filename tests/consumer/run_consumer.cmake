@@ -28,7 +28,15 @@ set(compiler_arg "")
 if(DEFINED CMAKE_CXX_COMPILER)
   set(compiler_arg "-DCMAKE_CXX_COMPILER=${CMAKE_CXX_COMPILER}")
 endif()
-run(${CMAKE_COMMAND} -S "${CONSUMER_SOURCE_DIR}" -B "${WORK_DIR}/build"
+# The same generator and build tool as the drtr build: a machine may have ninja but no make.
+set(generator_args "")
+if(DEFINED CONSUMER_GENERATOR AND NOT CONSUMER_GENERATOR STREQUAL "")
+  list(APPEND generator_args -G "${CONSUMER_GENERATOR}")
+endif()
+if(DEFINED CONSUMER_MAKE_PROGRAM AND NOT CONSUMER_MAKE_PROGRAM STREQUAL "")
+  list(APPEND generator_args "-DCMAKE_MAKE_PROGRAM=${CONSUMER_MAKE_PROGRAM}")
+endif()
+run(${CMAKE_COMMAND} -S "${CONSUMER_SOURCE_DIR}" -B "${WORK_DIR}/build" ${generator_args}
     -DCMAKE_PREFIX_PATH=${prefix} -DCMAKE_BUILD_TYPE=Release ${compiler_arg})
 run(${CMAKE_COMMAND} --build "${WORK_DIR}/build")
 run("${WORK_DIR}/build/drtr_consumer")

@@ -114,6 +114,13 @@ inline bool decode_gray8(const std::uint8_t* data, std::size_t size, Gray8Image*
     return false;
   }
   png_set_read_fn(png, &reader, png_read_memory);
+#ifdef FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION
+  // Fuzz builds only: accept bad checksums so that mutated inputs reach the decoding logic.
+  png_set_crc_action(png, PNG_CRC_QUIET_USE, PNG_CRC_QUIET_USE);
+#ifdef PNG_IGNORE_ADLER32
+  png_set_option(png, PNG_IGNORE_ADLER32, PNG_OPTION_ON);
+#endif
+#endif
   png_set_user_limits(png, kPolarPngHeaderBytes + kPolarPngMaxBins, kPolarPngMaxRows);
   png_read_info(png, info);
   const png_uint_32 width = png_get_image_width(png, info);
