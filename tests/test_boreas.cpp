@@ -276,6 +276,22 @@ TEST(BoreasConventions, PoseWriterRoundTrips) {
   }
 }
 
+TEST(BoreasConventions, ImuWriterRoundTripsYawRates) {
+  ScratchDir dir("boreas_imu_writer");
+  std::vector<GyroSample> in;
+  for (int k = 0; k < 50; ++k) in.push_back({2000000 + 5000 * k, 0.3 * std::sin(0.1 * k) + 1e-9 * k});
+  const std::string path = dir.file("imu.csv");
+  write_applanix_imu(path, in);
+  const ImuReadResult out = read_applanix_imu(path);
+  ASSERT_EQ(out.samples.size(), in.size());
+  for (std::size_t k = 0; k < in.size(); ++k) {
+    EXPECT_EQ(out.samples[k].time_us, in[k].time_us);
+    EXPECT_EQ(out.samples[k].yaw_rate, in[k].yaw_rate);  // exact: 17 digits, sign flipped twice
+  }
+  EXPECT_EQ(out.nominal_period_us, 5000);
+  EXPECT_TRUE(out.gaps.empty());
+}
+
 // ---------------------------------------------------------------------------------------------
 // A synthetic sequence with known content.
 

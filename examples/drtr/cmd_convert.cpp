@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "commands.hpp"
+#include "progress.hpp"
 #include "drtr/core/error.hpp"
 #include "drtr/core/scan_image.hpp"
 #include "drtr/core/sensor_traits.hpp"
@@ -63,8 +64,7 @@ class Converter {
     if (!file) throw Error(ErrorCode::kIo, "cannot open: " + std::string(std::strerror(errno)));
     std::error_code size_ec;
     const auto total = fs::file_size(args_.capture, size_ec);
-    const bool progress = ::isatty(STDERR_FILENO) && !size_ec && total > 0;
-    int shown_percent = -1;
+    ProgressBar progress("drtr convert", size_ec ? 1 : static_cast<long>(total));
 
     std::vector<std::uint8_t> chunk(std::size_t(1) << 20);
     for (;;) {
@@ -75,16 +75,9 @@ class Converter {
       }
       decoder_.feed(chunk.data(), n);
       drain();
-      if (progress) {
-        const int percent = static_cast<int>(100.0 * decoder_.bytes_fed() / total);
-        if (percent != shown_percent) {
-          shown_percent = percent;
-          std::fprintf(stderr, "\rdrtr convert: %3d%%, %llu scans written", percent,
-                       static_cast<unsigned long long>(written_));
-        }
-      }
+      progress.update(static_cast<long>(decoder_.bytes_fed()));
     }
-    if (progress) std::fprintf(stderr, "\n");
+    progress.finish();
     decoder_.finish();
     drain();
     if (assembler_)

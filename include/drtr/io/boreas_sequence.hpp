@@ -524,6 +524,24 @@ inline ImuReadResult read_applanix_imu(const std::string& path,
   return result;
 }
 
+/// The text of an applanix/imu.csv holding yaw-rate samples: angvel_z = -yaw_rate (applanix z is
+/// up, the radar z down, as read_applanix_imu assumes); the other rates and the accelerations are
+/// written as 0 (a planar simulation has none to give). 17 significant digits read back exactly.
+inline std::string format_applanix_imu(const std::vector<GyroSample>& samples) {
+  std::string out = detail::join(applanix_imu_columns()) + "\n";
+  char buffer[64];
+  for (const auto& s : samples) {
+    std::snprintf(buffer, sizeof buffer, ",%.17g,0,0,0,0,0\n", -s.yaw_rate);
+    out += std::to_string(s.time_us) + buffer;
+  }
+  return out;
+}
+
+/// Writes yaw-rate samples as an applanix/imu.csv at `path`, atomically.
+inline void write_applanix_imu(const std::string& path, const std::vector<GyroSample>& samples) {
+  write_file_atomically(path, format_applanix_imu(samples));
+}
+
 /// Reads imu/dmu_imu.csv (time [ns], wx, wy, wz [rad/s] in the DMU frame, ax, ay, az) with the
 /// DMU-to-applanix transform of `calib_path` (calib/T_applanix_dmu.txt): w_applanix =
 /// R_applanix_dmu * w_dmu, yaw_rate = -w_applanix.z (radar z anti-parallel to applanix z). Times
