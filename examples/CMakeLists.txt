@@ -1,7 +1,10 @@
 find_package(CLI11 REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 
 add_executable(drtr
   drtr/main.cpp
   drtr/cmd_info.cpp
-  drtr/cmd_convert.cpp)
-target_link_libraries(drtr PRIVATE drtr::drtr drtr_project_options CLI11::CLI11)
+  drtr/cmd_convert.cpp
+  drtr/cmd_simulate.cpp)
+target_link_libraries(drtr PRIVATE drtr::drtr drtr_project_options CLI11::CLI11 PkgConfig::CAIRO)

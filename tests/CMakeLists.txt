@@ -15,13 +15,20 @@ set(DRTR_ALL_TEST_SOURCES
   test_core.cpp
   test_png.cpp
   test_boreas.cpp
-  test_colossus.cpp)
+  test_colossus.cpp
+  test_sim_world.cpp
+)
 if(DRTR_BUILD_EXAMPLES)
-  list(APPEND DRTR_ALL_TEST_SOURCES test_cli.cpp)  # runs the drtr program
+  list(APPEND DRTR_ALL_TEST_SOURCES test_cli.cpp test_sim_sequence.cpp)  # run the drtr program
 endif()
-set(DRTR_TEST_SOURCES "${DRTR_ALL_TEST_SOURCES}" CACHE STRING "Test sources to build")
+set(DRTR_TEST_SOURCES "" CACHE STRING "Test sources to build (empty: all of them)")
+if(DRTR_TEST_SOURCES)
+  set(drtr_test_sources ${DRTR_TEST_SOURCES})
+else()
+  set(drtr_test_sources ${DRTR_ALL_TEST_SOURCES})
+endif()
 
-add_executable(drtr_tests ${DRTR_TEST_SOURCES})
+add_executable(drtr_tests ${drtr_test_sources})
 target_link_libraries(drtr_tests PRIVATE drtr::drtr drtr_project_options GTest::gtest_main)
 target_compile_definitions(drtr_tests PRIVATE DRTR_DATA_DIR="${DRTR_DATA_DIR_ABS}")
 target_include_directories(drtr_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/support)

@@ -12,6 +12,7 @@ int main(int argc, char** argv) {
   drtr::cli::Context context;
   drtr::cli::add_info_command(app, context);
   drtr::cli::add_convert_command(app, context);
+  drtr::cli::add_simulate_command(app, context);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -7,6 +7,7 @@
 #include "drtr/core/se2.hpp"
 #include "drtr/core/bilinear.hpp"
 #include "drtr/core/cartesian_grid.hpp"
+#include "drtr/core/gyro_sample.hpp"
 
 #include "drtr/io/atomic_file.hpp"
 #include "drtr/io/polar_png.hpp"
@@ -15,3 +16,15 @@
 #include "drtr/io/colossus_decoder.hpp"
 #include "drtr/io/colossus_encoder.hpp"
 #include "drtr/io/scan_assembler.hpp"
+#include "drtr/io/sequence_writer.hpp"
+
+#include "drtr/sim/random.hpp"
+#include "drtr/sim/world.hpp"
+#include "drtr/sim/world_generator.hpp"
+#include "drtr/sim/motion_state.hpp"
+#include "drtr/sim/terrain_attitude.hpp"
+#include "drtr/sim/route.hpp"
+#include "drtr/sim/vehicle_model.hpp"
+#include "drtr/sim/gyro_model.hpp"
+#include "drtr/sim/radar_model.hpp"
+#include "drtr/sim/radiometry.hpp"

@@ -49,6 +49,7 @@
 #include <vector>
 
 #include "drtr/core/error.hpp"
+#include "drtr/core/gyro_sample.hpp"
 #include "drtr/core/scan_image.hpp"
 #include "drtr/core/se2.hpp"
 #include "drtr/io/polar_png.hpp"
@@ -67,12 +68,6 @@ struct RadarPoseRecord {
   /// them z, y, x). On the real Boreas data angvel_z is the yaw rate about the radar z axis (down):
   /// it matches the yaw of consecutive relative poses per second with slope +1.
   Eigen::Vector3d angular_velocity = Eigen::Vector3d::Zero();
-};
-
-/// One gyroscope sample reduced to what planar odometry needs.
-struct GyroSample {
-  std::int64_t time_us = 0;  ///< [us, UTC]
-  double yaw_rate = 0.0;     ///< [rad/s] about the radar z axis (down): positive turning right
 };
 
 /// An interval between two consecutive samples that is longer than the reader's gap threshold
