@@ -51,7 +51,9 @@ target_link_libraries(drtr_drtr INTERFACE drtr_core drtr_io)
 
 # Flags for drtr's own executables only; never forced on users of the package.
 add_library(drtr_project_options INTERFACE)
-target_compile_options(drtr_project_options INTERFACE -Wall -Wextra -Wpedantic -Wshadow
+# -ffp-contract=off: no fused multiply-add contraction, so simulated worlds and scans are the same
+# bytes on every machine (FMA rounds differently).
+target_compile_options(drtr_project_options INTERFACE -Wall -Wextra -Wpedantic -Wshadow -ffp-contract=off
                        $<$<BOOL:${DRTR_WERROR}>:-Werror>)
 if(DRTR_SANITIZE)
   target_compile_options(drtr_project_options INTERFACE -fsanitize=address,undefined

@@ -17,7 +17,7 @@ set(DRTR_ALL_TEST_SOURCES
   test_boreas.cpp
   test_colossus.cpp
   test_sim_world.cpp
-)
+  test_sim_radar.cpp)
 if(DRTR_BUILD_EXAMPLES)
   list(APPEND DRTR_ALL_TEST_SOURCES test_cli.cpp test_sim_sequence.cpp)  # run the drtr program
 endif()

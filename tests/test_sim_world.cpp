@@ -127,11 +127,11 @@ TEST(SimWorld, GoldenChecksum) {
   // Pinned: any change of the generators, or a platform whose arithmetic differs, changes these
   // numbers. Update them only for an intended change of the worlds (and say so in the commit).
   EXPECT_EQ(drtr::sim::world_checksum(make_world(WorldKind::kStructured, 1)),
-            17326181049328635727ULL);
+            16192142947725070055ULL);
   EXPECT_EQ(drtr::sim::world_checksum(make_world(WorldKind::kCorridor, 1)),
-            7345158633454100742ULL);
+            3579047313455076043ULL);
   EXPECT_EQ(drtr::sim::world_checksum(make_world(WorldKind::kOffroad, 1)),
-            11911738854824860366ULL);
+            5984132164309313467ULL);
 }
 
 TEST(SimWorld, ChecksumSeesEveryKindOfField) {

@@ -2,34 +2,50 @@
 // motion into ScanImages exactly as the decoders produce them from real files.
 //
 // Per azimuth n, at its own time t_n (so a scan taken while moving is motion-distorted), at the
-// pose and velocity of that instant:
-//   1. the beam is a Gaussian in azimuth; K sub-rays ("slabs") split it for walls and occlusion,
-//      point scatterers are weighted by the exact two-way pattern G(delta) = exp(-delta^2/2s^2),
-//      s = FWHM_one_way / (4 sqrt(ln 2));
-//   2. walls are ray-cast along every slab (incidence-dependent backscatter), scatterers come from
-//      an angular bucket index built once per scan; occlusion multiplies, along each slab, the
-//      one-way transmissions of everything in front (walls: wall_transmission, scatterers: their
-//      transmission times the fraction of the slab they cover), and a return receives T^2;
-//   3. received power P = P_ref * sigma * G * (r_ref / r)^k * 10^(-a r / 10000) * T^2 (a in dB/km,
-//      two-way), placed at the measured range r + s_n * beta * d^T v (ALGORITHMS.md section 2:
-//      the undistortion operator h subtracts exactly this), s_n = +1 on up-chirp azimuths;
-//   4. multipath: a slab hitting a specular wall continues in the mirrored direction; what it hits
-//      appears along the original azimuth at the total path length, multipath_gain weaker;
-//   5. ground strike: the beam tilts down toward azimuth alpha by tau = -pitch cos(alpha) +
-//      roll sin(alpha); ground at depression eps is seen with the elevation pattern G_v(eps - tau)
-//      and constant-gamma backscatter gamma sin(psi), so a pitched-down radar sees the ground at
-//      about mount_height / tan(tau);
-//   6. the range line is the coherent sum of the returns (random phase per return: speckle) and
-//      of complex white noise whose power is the noise floor N(r) = N_0 (r_ref/r)^k_n + N_th plus
-//      distributed clutter (oblique walls, foliage volumes, ground), convolved with the Gaussian
-//      range point-spread; |.|^2 times a per-azimuth gain (jitter, radial streaks) is mapped to the
-//      Navtech output by the log law value = units_per_db * 10 log10(P), rounded and saturated.
-// The viewpoint-dependent artifacts (multipath, ground strike) are deterministic functions of the
-// pose; only the speckle phases, noise, gain jitter, streaks and time jitter are random, drawn from
-// Rng::stream(seed, scan_index), so the same seed and index give the same bytes.
+// pose T_world_radar(t_n) and velocity v(t_n) of that instant, d the radar-frame direction:
+//   (M1) beam: a Gaussian in azimuth, two-way power G(delta) = exp(-delta^2 / (2 s^2)),
+//        s = FWHM_one_way / (4 sqrt(ln 2)) (0.54 deg for 1.8 deg). K sub-rays ("slabs") split the
+//        beam for walls and occlusion, with weights w_k = integral of G over slab k (sum 1);
+//        point scatterers get the exact G of their offset, widened by their angular size.
+//   (M2) geometry: walls are ray-cast along every slab through a uniform grid; scatterers come
+//        from an angular bucket index built once per scan over the bearings the scan can see
+//        them under. Occlusion: along each slab the one-way transmission T is the product of
+//        everything in front (a wall: wall_transmission; a scatterer: 1 - (1 - transmission) *
+//        the fraction of the slab it covers); a return receives T^2.
+//   (M3) power: P = P_ref * sigma * G (or w_k) * L(r) * T^2 * g_n, with the range loss
+//        L(r) = (r_ref / r)^k * 10^(-a r / 10000) (a in dB/km two-way), sigma the rcs, or for
+//        walls reflectivity * cos^q(incidence) (specular walls: a mirror lobe
+//        exp(-(theta / theta_s)^2) plus a weak diffuse part) * a texture along the wall.
+//   (M4) Doppler (ALGORITHMS.md section 2): a return at true range r is measured at
+//        r + s_n * beta * d^T v, s_n = +1 on up-chirp azimuths and -1 on down-chirp ones (or one
+//        constant sign on sensors without alternating chirps), so that the undistortion operator
+//        h, which subtracts s_n beta d^T v, recovers r.
+//   (M5) multipath: a slab that meets a specular wall continues in the mirrored direction; the
+//        first wall and the scatterers on that second leg appear along the original azimuth at
+//        the total path length, multipath_gain weaker (a mirror image behind the wall).
+//   (M6) ground strike: the beam tilts down toward azimuth alpha by tau = -pitch cos(alpha) +
+//        roll sin(alpha); ground seen at depression eps (from mount_height and the terrain) is
+//        weighted by the elevation pattern G_v(eps - tau) and backscatters gamma sin(psi)^n per
+//        metre (psi the grazing angle), so a pitched-down radar sees a ring at about
+//        mount_height / tan(tau) (a little nearer: nearer ground is brighter).
+//   (M7) range line: the coherent sum of the compact returns (complex amplitude sqrt(P), random
+//        phase: speckle) and of complex white noise whose variance is the noise floor
+//        N(r) = N_0 X(p) S(r) / (1 + (r / r_knee)^k_n) + N_th (X a log-normal texture fixed to
+//        the ground point p, S the partial shadowing behind occluders) plus the distributed
+//        returns (oblique walls, foliage volumes, ground), convolved with the Gaussian range
+//        point-spread h; P = g_n |h * x|^2 + radial streaks (extra flat noise from the azimuth's
+//        strong returns, phase noise of the raw signal, and rare random interference).
+//   (M8) output: the Navtech log law value = units_per_db * 10 log10(P), rounded and saturated
+//        to 0..255 (8-bit) or 0..65535 (16-bit, 256 counts per 8-bit count).
+// Viewpoint-dependent parts (multipath, ground strike, the ground and wall textures, the clutter
+// glints) are deterministic functions of the pose and the world; only the speckle phases, noise,
+// gain jitter, random streaks and time jitter are random, drawn from Rng::stream(seed,
+// scan_index), so the same seed and index give the same bytes. The per-pixel arithmetic uses only
+// IEEE basic operations (a portable log2); the geometry uses libm (sin, cos, atan2, exp), whose
+// last-bit differences between C libraries could, rarely, move a pixel by one count.
 //
 // Units: metres, radians inside (degrees only in option names that say so), microseconds for
-// times, powers linear with P = 1 mapping to output 0 (so "x dB" is the output level x * units).
+// times; powers are linear with P = 1 at output 0, so "x dB" is the output level x * units_per_db.
 #pragma once
 
 #include <Eigen/Core>
@@ -51,168 +67,171 @@
 
 namespace drtr::sim {
 
-/// Every knob of the radar model. Defaults reproduce the radiometry of the real Boreas-RT RAS6
-/// frame (shared/data/navtech/boreas_rt_ras6_single_frame) within 20 % on the structured world
-/// (tests/test_sim_radar.cpp, RadarCalibration).
+/// Every knob of the radar model, with its unit and default. The defaults reproduce the
+/// radiometry of the real Boreas-RT RAS6 frame (shared/data/navtech/boreas_rt_ras6_single_frame)
+/// within 20 % on the structured world (tests/test_sim_radar.cpp, RadarCalibration); the values
+/// marked "calibrated" were fitted there, the others are physical or datasheet values.
 struct RadarModelOptions {
-  // --- beam ---
+  // --- beam (M1) ---
   /// [deg] one-way -3 dB azimuth beam width (FWHM). Default 1.8 (Navtech datasheets).
   double beam_width_deg = 1.8;
-  /// Sub-rays (slabs) across the beam per azimuth, odd so that one lies on the axis. Default 9.
+  /// [-] sub-rays (slabs) across the beam per azimuth, odd so that one lies on the axis.
+  /// Default 9.
   int sub_rays = 9;
-  /// [sigmas of the two-way azimuth pattern] half-width of the simulated beam. Default 4 (-35 dB).
+  /// [sigmas of the two-way azimuth pattern] half-width of the simulated beam. Default 4
+  /// (G = -35 dB at the edge).
   double beam_extent_sigmas = 4.0;
   /// [deg] one-way -3 dB elevation beam width, used by the ground strike. Default 1.8.
   double elevation_beam_width_deg = 1.8;
 
-  // --- range response ---
-  /// [bins] standard deviation of the (Gaussian) power point-spread along range. Default 3.7: a
-  /// strong return spans about 14 bins above the row mean + 2 std, as in the real frame.
-  double range_psf_sigma_bins = 3.0;
+  // --- range response (M7) ---
+  /// [bins] standard deviation of the Gaussian power point-spread along range (the amplitude
+  /// kernel has sqrt(2) times this). Default 2.9 (calibrated: a strong return spans about 14
+  /// bins above the row mean + 2 std, as in the real frame).
+  double range_psf_sigma_bins = 2.9;
 
-  // --- signal level and attenuation ---
-  /// [m] range at which target_power_db and noise_floor_db are quoted. Default 10.
+  // --- signal level and attenuation (M3) ---
+  /// [m] range r_ref at which target_power_db is quoted and the power laws are normalised.
+  /// Default 10.
   double reference_range = 10.0;
-  /// [dB] power of a unit target (a scatterer of rcs 1 on the beam axis, or a reflectivity-1 wall
-  /// at normal incidence filling the beam) at reference_range, unoccluded. Default 70.
-  double target_power_db = 85.0;
+  /// [dB] power P_ref of a unit target (a scatterer of rcs 1 on the beam axis, or a
+  /// reflectivity-1 wall at normal incidence filling the beam) at reference_range, unoccluded.
+  /// Default 88 (calibrated).
+  double target_power_db = 88.0;
   /// [-] exponent k of the range loss (r_ref / r)^k left after the sensor's range-gain
-  /// compensation (the free-space r^-4 is mostly compensated). Default 2.
-  double range_loss_exponent = 1.8;
-  /// [dB/km] two-way atmospheric attenuation. Default 0.8 (clear air at 76 GHz, both ways).
+  /// compensation (the free-space r^-4 is mostly compensated). Default 1.5 (calibrated).
+  double range_loss_exponent = 1.5;
+  /// [dB/km] two-way atmospheric attenuation a. Default 0.8 (clear air at 76 GHz, both ways).
   double atmospheric_loss_db_per_km = 0.8;
   /// [m] ranges nearer than this are treated as this in every power law. Default 1.
   double near_range_limit = 1.0;
 
-  // --- walls ---
+  // --- walls (M3) ---
   /// [-] exponent q of the diffuse wall backscatter cos^q(incidence). Default 2.
   double wall_incidence_exponent = 2.0;
-  /// [deg] e-folding half-width of the mirror lobe of specular walls about normal incidence.
-  /// Default 3.
+  /// [deg] e-folding half-width theta_s of the mirror lobe of specular walls about normal
+  /// incidence. Default 3.
   double specular_lobe_deg = 3.0;
   /// [-] diffuse backscatter of a specular wall relative to a matte one. Default 0.1.
   double specular_diffuse_fraction = 0.1;
-  /// [-] one-way power fraction that passes through a wall (occlusion leaks a little). Default 0.03.
+  /// [-] one-way power fraction that passes through a wall (occlusion leaks a little: a target
+  /// behind one wall is 30 dB down). Default 0.03.
   double wall_transmission = 0.03;
-  /// [dB] standard deviation of the reflectivity texture along walls (windows, pillars, seams): a
-  /// fixed function of the position on the wall, so it repeats with the viewpoint. Default 4.
-  double wall_texture_db = 2.0;
+  /// [dB] standard deviation of the log-normal reflectivity texture along walls (windows,
+  /// pillars, seams): a fixed function of the position on the wall, so it repeats with the
+  /// viewpoint; 0 turns it off. Default 3.
+  double wall_texture_db = 3.0;
   /// [m] correlation length (knot spacing) of the wall texture. Default 1.
   double wall_texture_m = 1.0;
 
-  // --- noise floor, clutter texture, speckle and radial streaks ---
+  // --- noise floor and clutter (M7) ---
   /// [dB] near-range mean power N_0 of the range-dependent part of the noise floor: the clutter
   /// (road surface, kerbs, vegetation seen through the elevation sidelobes) that makes a Navtech
-  /// floor fall with range, N_c(r) = N_0 / (1 + (r / r_knee)^k_n). Default 27.
-  double noise_floor_db = 32.0;
-  /// [m] knee r_knee of that fall-off: nearly flat nearer, (r_knee / r)^k_n beyond. Default 40.
-  double noise_floor_knee_m = 30.0;
-  /// [-] exponent k_n of the fall-off beyond the knee. Default 2.
-  double noise_floor_exponent = 2.3;
-  /// [dB] standard deviation of the log-normal texture of that clutter over the ground: a fixed
-  /// function of the world position (value noise seeded by World::seed), so it repeats when the
-  /// viewpoint repeats. 0 turns the texture off. Default 6.
-  double noise_floor_texture_db = 7.0;
-  /// [m] correlation length (knot spacing) of the clutter texture. Default 1.5.
-  double noise_floor_texture_m = 2.5;
+  /// floor fall with range, N_c(r) = N_0 / (1 + (r / r_knee)^k_n). Default 31.5 (calibrated).
+  double noise_floor_db = 31.5;
+  /// [m] knee r_knee of that fall-off: nearly flat nearer, as (r_knee / r)^k_n beyond.
+  /// Default 20 (calibrated).
+  double noise_floor_knee_m = 20.0;
+  /// [-] exponent k_n of the fall-off beyond the knee. Default 2.4 (calibrated).
+  double noise_floor_exponent = 2.4;
+  /// [dB] standard deviation of the log-normal texture X of that clutter over the ground: a
+  /// fixed function of the world position (value noise seeded by World::seed), so it repeats
+  /// when the viewpoint repeats; 0 turns it off. Default 5 (calibrated).
+  double noise_floor_texture_db = 5.0;
+  /// [m] correlation length (knot spacing) of the clutter texture. Default 3 (calibrated).
+  double noise_floor_texture_m = 3.0;
   /// [-] fraction of that clutter which walls and opaque scatterers shadow (the rest comes from
-  /// above them: roofs, canopies, the elevation sidelobes). Default 0.5.
-  double noise_floor_shadowing = 0.5;
-  /// [dB] range-independent (thermal) noise power N_th. Default 6.
-  double thermal_noise_db = 10.0;
+  /// above them: roofs, canopies, the elevation sidelobes). Default 0.1 (calibrated).
+  double noise_floor_shadowing = 0.1;
+  /// [dB] range-independent (thermal) noise power N_th. Default 9 (calibrated: the real frame's
+  /// 150-300 m band).
+  double thermal_noise_db = 9.0;
+  /// [1/m^2] density of clutter glints: small point reflectors the World does not list (kerb
+  /// stones, bins, signs, grates, clumps of vegetation), a fixed random field over the world's
+  /// extent seeded by World::seed, so they repeat with the viewpoint; 0 turns them off.
+  /// Default 0.085 (calibrated: the real frame's 3.8 bright runs per row).
+  double glint_density = 0.085;
+  /// [m] no glints within this distance of the route polyline (the smooth road surface, which
+  /// stays dark in real scans). Default 5.
+  double glint_route_clearance_m = 5.0;
+  /// [dB] median rcs of a glint relative to a unit target. Default -25 (calibrated).
+  double glint_rcs_db = -25.0;
+  /// [dB] standard deviation of the log-normal glint rcs. Default 14 (calibrated).
+  double glint_rcs_spread_db = 14.0;
+
+  // --- speckle, gain and radial streaks (M7) ---
   /// Random speckle and noise. false: the output is the expected power of every pixel (noise
   /// floor included, no fluctuation), which makes geometry tests exact. Default true.
   bool speckle = true;
-  /// [dB] standard deviation of the per-azimuth receiver gain. Default 0.3.
+  /// [dB] standard deviation of the per-azimuth receiver gain g_n (random per scan). Default 0.3.
   double gain_jitter_db = 0.3;
+  /// [dB] extra gain of down-chirp azimuths on alternating-chirp sensors (the real frame's even
+  /// rows are 0.6 dB brighter). Default 0.6.
+  double down_chirp_gain_db = 0.6;
   /// [dB] radial streaks from strong returns: a flat extra noise power over the whole azimuth of
   /// phase_noise_db + 10 log10(sum_i P_i (r_i / r_ref)^phase_noise_range_exponent), P_i the
   /// returns of that azimuth (phase noise and clipping of the raw, uncompensated signal: in the
-  /// real frame the brightest azimuths are those with the strongest far returns). Default -62.
-  double phase_noise_db = -84.0;
+  /// real frame the brightest azimuths are those with the strongest far returns); below -300
+  /// turns it off. Default -81 (calibrated).
+  double phase_noise_db = -81.0;
   /// [-] exponent of the raw-power weighting (r_i / r_ref)^x in the streak level. Default 2.
   double phase_noise_range_exponent = 2.0;
   /// [-] per-azimuth probability that a random streak (interference: a run of azimuths with a
-  /// raised, flat noise floor) starts. Default 0.003.
-  double streak_probability = 0.003;
-  /// [azimuths] longest random streak; lengths are uniform in 1..this. Default 6.
-  int streak_max_azimuths = 6;
-  /// [dB] mean (exponentially distributed) random-streak power above thermal_noise_db. Default 12.
-  double streak_mean_db = 12.0;
-  /// [1/m^2] density of clutter glints: small reflectors the World does not list (kerb stones,
-  /// bins, signs, grates, clumps of vegetation), a fixed random field over the world's extent
-  /// seeded by World::seed (so they repeat with the viewpoint), kept 2 m off the route. Default 0.02.
-  double glint_density = 0.06;
-  /// [dB] median rcs of a glint relative to a unit target. Default -25.
-  double glint_rcs_db = -25.0;
-  /// [dB] standard deviation of the (log-normal) glint rcs. Default 6.
-  double glint_rcs_spread_db = 11.0;
-  /// [dB] extra gain of down-chirp azimuths on alternating-chirp sensors (the real frame's even
-  /// rows are brighter). Default 0.6.
-  double down_chirp_gain_db = 0.6;
+  /// raised, flat noise floor) starts. Default 0.008 (calibrated).
+  double streak_probability = 0.008;
+  /// [azimuths] longest random streak; lengths are uniform in 1..this. Default 3.
+  int streak_max_azimuths = 3;
+  /// [dB] mean (exponentially distributed) random-streak power above thermal_noise_db.
+  /// Default 13 (calibrated).
+  double streak_mean_db = 13.0;
 
-  // --- output ---
-  /// Output bit width, 8 (0..255) or 16 (0..65535); 0 takes the sensor's fft_bits. Default 0.
+  // --- output (M8) ---
+  /// [bits] output bit width, 8 (0..255) or 16 (0..65535); 0 takes the sensor's fft_bits (RAS6
+  /// 8, RAS3 16). Default 0.
   int output_bits = 0;
-  /// [counts/dB] slope of the 8-bit log law (the real RAS6 frame: 2, i.e. 0.5 dB per count). The
-  /// 16-bit output uses 256 times this (same law, finer steps). Default 2.
+  /// [counts/dB] slope of the 8-bit log law (the real RAS6 frame: 2, i.e. 0.5 dB per count, as
+  /// its speckle spread shows). The 16-bit output uses 256 times this. Default 2.
   double output_units_per_db = 2.0;
 
-  // --- Doppler (ALGORITHMS.md section 2) ---
+  // --- Doppler (M4, ALGORITHMS.md section 2) ---
   /// Shift every return to r + s_n beta d^T v. Default true.
   bool doppler = true;
-  /// s_n on up-chirp azimuths (down-chirp ones get the opposite), the devkit's convention +1.
+  /// [-] s_n on up-chirp azimuths (up_chirp flag 1); down-chirp ones get the opposite. Default +1
+  /// (the Boreas devkit's mapping, 255 = up = +1); -1 emulates the opposite mapping.
   double up_chirp_sign = 1.0;
-  /// s for sensors without alternating chirps (one constant sign). Default +1.
+  /// [-] s for sensors without alternating chirps (one constant sign). Default +1.
   double constant_chirp_sign = 1.0;
 
-  // --- multipath ---
+  // --- multipath (M5) ---
   /// Ghosts behind specular walls. Default true.
   bool multipath = true;
   /// [-] power of a ghost relative to the direct return of the same target at the same total
   /// range (the two specular bounces). Default 0.1 (-10 dB).
   double multipath_gain = 0.1;
 
-  // --- ground strike ---
+  // --- ground strike (M6) ---
   /// Ground returns from the tilt of the beam. Default true.
   bool ground_strike = true;
   /// [m] height of the radar's phase centre above the ground under the vehicle. Default 1.8.
   double mount_height = 1.8;
-  /// [dB] gamma of the constant-gamma ground clutter model sigma0 = gamma sin(psi), per metre of
-  /// range, relative to a unit target. Default -15.
-  double ground_gamma_db = -15.0;
+  /// [dB] gamma of the ground backscatter: the power per metre of range is
+  /// P_ref gamma sin(psi)^n G_v(eps - tau) L(r) (r / r_ref) T^2 (psi the grazing angle, r / r_ref
+  /// the width of the footprint). Default -16: a level radar's grazing ground stays under the
+  /// floor, a beam tilted 2.5 deg down shows a clear ring.
+  double ground_gamma_db = -16.0;
+  /// [-] exponent n of the grazing-angle law (1: constant gamma; smooth roads fall faster at low
+  /// grazing). Default 2.
+  double ground_grazing_exponent = 2.0;
 
   // --- timing and extent ---
   /// [us] standard deviation of the azimuth time jitter (the real RAS6 rows step by 512-701 us);
-  /// clamped to +-(period/azimuths/2 - 1) so that times strictly increase. Default 0.
+  /// clamped to +-(period / azimuths / 2 - 1) so that times strictly increase. Default 0.
   double azimuth_time_jitter_us = 0.0;
   /// [m] farthest simulated return; 0 takes the range of the sensor's last bin. Default 0.
   double max_range = 0.0;
 };
 
 namespace detail {
-
-/// log2(x) for x > 0 from the IEEE bits and an atanh series: only +, -, *, / so that the same
-/// input gives the same output on every IEEE machine (std::log2 differs in the last bits between
-/// libms, which would flip quantised counts). Absolute error below 1e-12.
-inline double portable_log2(double x) {
-  std::uint64_t bits;
-  std::memcpy(&bits, &x, sizeof bits);
-  int exponent = static_cast<int>((bits >> 52) & 0x7FF) - 1023;
-  bits = (bits & 0x000FFFFFFFFFFFFFULL) | 0x3FF0000000000000ULL;  // mantissa in [1, 2)
-  double m;
-  std::memcpy(&m, &bits, sizeof m);
-  if (m > 1.4142135623730951) {  // centre on 1: m in [sqrt(1/2), sqrt(2))
-    m *= 0.5;
-    ++exponent;
-  }
-  // ln(m) = 2 atanh(z), z = (m - 1) / (m + 1), |z| <= 0.1716.
-  const double z = (m - 1.0) / (m + 1.0);
-  const double z2 = z * z;
-  const double series =
-      z * (1.0 + z2 * (1.0 / 3 + z2 * (1.0 / 5 + z2 * (1.0 / 7 + z2 * (1.0 / 9 + z2 * (1.0 / 11 + z2 * (1.0 / 13)))))));
-  return exponent + 2.8853900817779268 * series;  // 2 / ln 2
-}
 
 /// SplitMix64 finaliser: a well-mixed 64-bit hash of x.
 inline std::uint64_t hash64(std::uint64_t x) {
@@ -226,13 +245,14 @@ inline std::uint64_t hash64(std::uint64_t x) {
 /// uniforms: integer arithmetic only, so it is the same on every machine).
 inline double hash_normal(std::uint64_t key) {
   const std::uint64_t h = hash64(key);
-  const double sum = static_cast<double>((h & 0xFFFF) + ((h >> 16) & 0xFFFF) + ((h >> 32) & 0xFFFF) + (h >> 48));
+  const double sum =
+      static_cast<double>((h & 0xFFFF) + ((h >> 16) & 0xFFFF) + ((h >> 32) & 0xFFFF) + (h >> 48));
   return (sum / 65536.0 - 2.0) * 1.7320508075688772;  // variance 4/12 scaled to 1
 }
 
 inline std::uint64_t lattice_key(std::uint64_t seed, std::int64_t i, std::int64_t j) {
   return hash64(seed ^ hash64(static_cast<std::uint64_t>(i) * 0x9E3779B97F4A7C15ULL ^
-                             hash64(static_cast<std::uint64_t>(j) + 0x632BE59BD9B4E019ULL)));
+                              hash64(static_cast<std::uint64_t>(j) + 0x632BE59BD9B4E019ULL)));
 }
 
 /// Value noise: hash_normal at integer lattice knots, interpolated bilinearly at (x, y) [knots].
@@ -240,8 +260,10 @@ inline double value_noise_2d(std::uint64_t seed, double x, double y) {
   const double fx = std::floor(x), fy = std::floor(y);
   const auto ix = static_cast<std::int64_t>(fx), iy = static_cast<std::int64_t>(fy);
   const double u = x - fx, v = y - fy;
-  const double a = hash_normal(lattice_key(seed, ix, iy)), b = hash_normal(lattice_key(seed, ix + 1, iy));
-  const double c = hash_normal(lattice_key(seed, ix, iy + 1)), d = hash_normal(lattice_key(seed, ix + 1, iy + 1));
+  const double a = hash_normal(lattice_key(seed, ix, iy)),
+               b = hash_normal(lattice_key(seed, ix + 1, iy));
+  const double c = hash_normal(lattice_key(seed, ix, iy + 1)),
+               d = hash_normal(lattice_key(seed, ix + 1, iy + 1));
   return (1 - v) * ((1 - u) * a + u * b) + v * ((1 - u) * c + u * d);
 }
 
@@ -250,12 +272,16 @@ inline double value_noise_1d(std::uint64_t seed, double x) {
   const double fx = std::floor(x);
   const auto ix = static_cast<std::int64_t>(fx);
   const double u = x - fx;
-  return (1 - u) * hash_normal(lattice_key(seed, ix, -7)) + u * hash_normal(lattice_key(seed, ix + 1, -7));
+  return (1 - u) * hash_normal(lattice_key(seed, ix, -7)) +
+         u * hash_normal(lattice_key(seed, ix + 1, -7));
 }
 
-/// log2(x) for x >= 0 in float (x = 0 gives about -127), the same way: integer arithmetic on the
-/// bits centres the mantissa on 1 (in [sqrt(1/2), sqrt(2))), then the atanh series to z^9
-/// (|error| < 1e-6). Branch-free so that a loop over it vectorises.
+/// log2(x) for finite x >= 0 in float (x = 0 gives about -127) with only +, -, *, / and integer
+/// operations, so that the same input gives the same output on every IEEE machine (libm log2
+/// differs in the last bits between C libraries, which would flip quantised counts): integer
+/// arithmetic on the bits centres the mantissa on 1 (in [sqrt(1/2), sqrt(2))), then
+/// ln(m) = 2 atanh((m - 1) / (m + 1)) by its series to z^9 (|error| < 2e-6 up to 1e13, the float
+/// rounding of the result). Branch-free so that a loop over it vectorises.
 inline float portable_log2f(float x) {
   std::uint32_t bits;
   std::memcpy(&bits, &x, sizeof bits);
@@ -266,7 +292,8 @@ inline float portable_log2f(float x) {
   std::memcpy(&m, &mantissa_bits, sizeof m);
   const float z = (m - 1.0f) / (m + 1.0f);
   const float z2 = z * z;
-  const float series = z * (1.0f + z2 * (1.0f / 3 + z2 * (1.0f / 5 + z2 * (1.0f / 7 + z2 * (1.0f / 9)))));
+  const float series =
+      z * (1.0f + z2 * (1.0f / 3 + z2 * (1.0f / 5 + z2 * (1.0f / 7 + z2 * (1.0f / 9)))));
   return static_cast<float>(exponent) + 2.88539008f * series;
 }
 
@@ -398,15 +425,21 @@ class SpatialGrid {
   }
   template <typename F>
   void for_scatterers(int cell, F&& f) const {
-    for (int i = scatterer_start_[cell]; i < scatterer_start_[cell + 1]; ++i) f(scatterer_items_[i]);
+    for (int i = scatterer_start_[cell]; i < scatterer_start_[cell + 1]; ++i)
+      f(scatterer_items_[i]);
   }
 
  private:
-  int cell_x(double x) const { return std::clamp(static_cast<int>(std::floor((x - origin_.x()) / cell_)), 0, nx_ - 1); }
-  int cell_y(double y) const { return std::clamp(static_cast<int>(std::floor((y - origin_.y()) / cell_)), 0, ny_ - 1); }
+  int cell_x(double x) const {
+    return std::clamp(static_cast<int>(std::floor((x - origin_.x()) / cell_)), 0, nx_ - 1);
+  }
+  int cell_y(double y) const {
+    return std::clamp(static_cast<int>(std::floor((y - origin_.y()) / cell_)), 0, ny_ - 1);
+  }
   std::size_t index(int cx, int cy) const { return static_cast<std::size_t>(cy) * nx_ + cx; }
 
-  bool segment_touches_cell(const Eigen::Vector2d& a, const Eigen::Vector2d& b, int cx, int cy) const {
+  bool segment_touches_cell(const Eigen::Vector2d& a, const Eigen::Vector2d& b, int cx,
+                            int cy) const {
     // Liang-Barsky clip of a-b against the (slightly grown) cell box.
     const double eps = 1e-6 * cell_;
     const Eigen::Vector2d lo = origin_ + Eigen::Vector2d(cx * cell_ - eps, cy * cell_ - eps);
@@ -460,7 +493,8 @@ class RadarSimulator {
                std::to_string(bits_));
     beta_ = DopplerConstants::beta(sensor_.doppler_kappa);
     const double last_bin_range = sensor_.range_of_bin(sensor_.bins - 1);
-    max_range_ = options_.max_range > 0 ? std::min(options_.max_range, last_bin_range) : last_bin_range;
+    max_range_ =
+        options_.max_range > 0 ? std::min(options_.max_range, last_bin_range) : last_bin_range;
     const double deg = M_PI / 180.0;
     // Two-way Gaussian pattern: one-way power exp(-4 ln2 d^2 / w^2), squared.
     sigma_az_ = options_.beam_width_deg * deg / (4.0 * std::sqrt(std::log(2.0)));
@@ -489,6 +523,7 @@ class RadarSimulator {
     scatterer_stamp_.assign(world_.scatterers.size(), 0);
     // Power at the reference range and noise powers, in the linear unit whose 0 dB is output 0.
     p_ref_ = db_to_power(options_.target_power_db);
+    log_reference_range_ = std::log(options_.reference_range);
     n_floor_ = db_to_power(options_.noise_floor_db);
     n_thermal_ = db_to_power(options_.thermal_noise_db);
     // Log-normal textures exp(L g), g ~ N(0, 1), divided by their mean exp(L^2 / 2).
@@ -500,8 +535,12 @@ class RadarSimulator {
     phase_noise_ = options_.phase_noise_db > -300 ? db_to_power(options_.phase_noise_db) : 0.0;
     // Walls deeper than this many along a slab are below -60 dB two-way: stop tracing there.
     const double t2 = options_.wall_transmission * options_.wall_transmission;
-    for (int m = 0; m < sensor_.bins; ++m) noise_profile_[m] = static_cast<float>(floor_clutter(sensor_.range_of_bin(m)));
-    max_wall_depth_ = t2 <= 0 ? 1 : t2 >= 1 ? 64 : std::max(1, static_cast<int>(std::ceil(std::log(1e-6) / std::log(t2))));
+    for (int m = 0; m < sensor_.bins; ++m)
+      noise_profile_[m] = static_cast<float>(floor_clutter(sensor_.range_of_bin(m)));
+    max_wall_depth_ = t2 <= 0 ? 1
+                      : t2 >= 1
+                          ? 64
+                          : std::max(1, static_cast<int>(std::ceil(std::log(1e-6) / std::log(t2))));
   }
 
   const SensorParameters& sensor() const { return sensor_; }
@@ -521,9 +560,12 @@ class RadarSimulator {
   }
 
   /// One revolution: sensor.azimuths azimuths, azimuth n at t_n = start_us + n period / azimuths
-  /// (plus jitter), encoder (2n + 1) encoder_size / (2 azimuths) (7 + 14 n on RAS6, as in the
-  /// real frame), up_chirp n % 2 on alternating-chirp sensors (row 0 down-chirp) and 1 otherwise.
-  /// motion(t) gives the ground truth at each azimuth time; scan_index selects the random stream.
+  /// [us] (plus jitter), encoder (2n + 1) encoder_size / (2 azimuths) (7 + 14 n on RAS6, 20 + 40 n
+  /// on RAS3, as in the real frame), angle from the encoder, up_chirp n % 2 on alternating-chirp
+  /// sensors (row 0 down-chirp, like the real frame) and 1 otherwise, valid 1. motion(t) is the
+  /// ground truth sampled at every azimuth time; scan_index selects the random stream
+  /// Rng::stream(seed, scan_index). Intensities are integer counts of output_bits(). Throws
+  /// Error(kNumerical) if the motion is not finite.
   ScanImagef simulate_scan(std::int64_t start_us, const MotionFunction& motion,
                            std::uint32_t scan_index) {
     const int n_az = sensor_.azimuths, n_bins = sensor_.bins;
@@ -536,10 +578,11 @@ class RadarSimulator {
     for (int n = 0; n < n_az; ++n) {
       double jitter = 0;
       if (options_.azimuth_time_jitter_us > 0)
-        jitter = std::clamp(options_.azimuth_time_jitter_us * rng.normal(), -jitter_limit, jitter_limit);
+        jitter =
+            std::clamp(options_.azimuth_time_jitter_us * rng.normal(), -jitter_limit, jitter_limit);
       scan.time_us[n] = start_us + static_cast<std::int64_t>(std::llround(n * dt_us + jitter));
-      scan.encoder[n] = static_cast<std::uint16_t>(
-          ((2LL * n + 1) * sensor_.encoder_size) / (2LL * n_az));
+      scan.encoder[n] =
+          static_cast<std::uint16_t>(((2LL * n + 1) * sensor_.encoder_size) / (2LL * n_az));
       scan.angle[n] = encoder_to_angle<float>(scan.encoder[n], sensor_.encoder_size);
       scan.up_chirp[n] = sensor_.alternating_chirp ? static_cast<std::uint8_t>(n % 2) : 1;
       scan.valid[n] = 1;
@@ -563,7 +606,16 @@ class RadarSimulator {
     }
 
     std::vector<MotionState> states(n_az);
-    for (int n = 0; n < n_az; ++n) states[n] = motion(scan.time_us[n]);
+    for (int n = 0; n < n_az; ++n) {
+      states[n] = motion(scan.time_us[n]);
+      const MotionState& st = states[n];
+      ensure(st.T_world_radar.translation().allFinite() &&
+                 std::isfinite(st.T_world_radar.angle()) && st.velocity_radar.allFinite() &&
+                 std::isfinite(st.pitch) && std::isfinite(st.roll) &&
+                 std::isfinite(st.ground_height),
+             ErrorCode::kNumerical,
+             "radar model: the motion is not finite at " + std::to_string(scan.time_us[n]) + " us");
+    }
     build_scatterer_buckets(states);
 
     for (int n = 0; n < n_az; ++n) {
@@ -595,17 +647,21 @@ class RadarSimulator {
       ensure(ok, ErrorCode::kInvalidArgument, std::string("radar model: ") + what);
     };
     need(o.beam_width_deg > 0 && o.beam_width_deg < 90, "beam_width_deg must be in (0, 90)");
-    need(o.sub_rays >= 1 && o.sub_rays % 2 == 1 && o.sub_rays <= 101, "sub_rays must be odd, 1..101");
+    need(o.sub_rays >= 1 && o.sub_rays % 2 == 1 && o.sub_rays <= 101,
+         "sub_rays must be odd, 1..101");
     need(o.beam_extent_sigmas > 0, "beam_extent_sigmas must be positive");
     need(o.elevation_beam_width_deg > 0 && o.elevation_beam_width_deg < 90,
          "elevation_beam_width_deg must be in (0, 90)");
     need(o.range_psf_sigma_bins >= 0.25 && o.range_psf_sigma_bins <= 100,
          "range_psf_sigma_bins must be in [0.25, 100]");
-    need(o.reference_range > 0 && o.near_range_limit > 0, "reference_range and near_range_limit must be positive");
-    need(o.wall_transmission >= 0 && o.wall_transmission <= 1, "wall_transmission must be in [0, 1]");
+    need(o.reference_range > 0 && o.near_range_limit > 0,
+         "reference_range and near_range_limit must be positive");
+    need(o.wall_transmission >= 0 && o.wall_transmission <= 1,
+         "wall_transmission must be in [0, 1]");
     need(o.noise_floor_knee_m > 0 && o.glint_density >= 0 && o.glint_rcs_spread_db >= 0,
          "noise_floor_knee_m must be positive, glint_density and glint_rcs_spread_db >= 0");
-    need(o.noise_floor_shadowing >= 0 && o.noise_floor_shadowing <= 1, "noise_floor_shadowing must be in [0, 1]");
+    need(o.noise_floor_shadowing >= 0 && o.noise_floor_shadowing <= 1,
+         "noise_floor_shadowing must be in [0, 1]");
     need(o.noise_floor_texture_m > 0 && o.wall_texture_m > 0, "texture lengths must be positive");
     need(o.specular_lobe_deg > 0, "specular_lobe_deg must be positive");
     need(o.gain_jitter_db >= 0 && o.streak_probability >= 0 && o.streak_probability <= 1,
@@ -613,8 +669,10 @@ class RadarSimulator {
     need(o.output_units_per_db > 0, "output_units_per_db must be positive");
     need(std::abs(o.up_chirp_sign) == 1.0 && std::abs(o.constant_chirp_sign) == 1.0,
          "chirp signs must be +1 or -1");
-    need(o.multipath_gain >= 0 && o.mount_height > 0, "multipath_gain must be >= 0 and mount_height > 0");
-    need(o.azimuth_time_jitter_us >= 0 && o.max_range >= 0, "azimuth_time_jitter_us and max_range must be >= 0");
+    need(o.multipath_gain >= 0 && o.mount_height > 0,
+         "multipath_gain must be >= 0 and mount_height > 0");
+    need(o.azimuth_time_jitter_us >= 0 && o.max_range >= 0,
+         "azimuth_time_jitter_us and max_range must be >= 0");
     need(sensor_.azimuths > 0 && sensor_.bins > 0 && sensor_.rotation_hz > 0 &&
              sensor_.range_resolution > 0 && sensor_.encoder_size > 0,
          "the sensor parameters are not usable");
@@ -622,7 +680,7 @@ class RadarSimulator {
 
   // Clutter glints: a Poisson-like field of small point reflectors over the world's extent, from
   // a generator seeded by World::seed alone (the same world gets the same glints whatever the
-  // simulator's seed), none within 2 m of the route polyline.
+  // simulator's seed), none within glint_route_clearance_m of the route polyline.
   void add_glints() {
     if (options_.glint_density <= 0) return;
     Eigen::Vector2d lo = world_.min_corner, hi = world_.max_corner;
@@ -647,14 +705,20 @@ class RadarSimulator {
     const double spread = options_.glint_rcs_spread_db * std::log(10.0) / 10.0;
     const double median = db_to_power(options_.glint_rcs_db);
     const auto& route = world_.route;
+    const double clearance2 = options_.glint_route_clearance_m * options_.glint_route_clearance_m;
     for (std::int64_t i = 0; i < count; ++i) {
-      const Eigen::Vector2d p(rng.uniform(lo.x(), hi.x()), rng.uniform(lo.y(), hi.y()));
+      // One draw per statement: the order of evaluation of function arguments is unspecified
+      // (GCC and Clang differ), and the same seed must give the same glints everywhere.
+      const double x = rng.uniform(lo.x(), hi.x());
+      const double y = rng.uniform(lo.y(), hi.y());
+      const Eigen::Vector2d p(x, y);
       const double rcs = median * std::exp(spread * rng.normal());
       bool near_route = false;
       for (std::size_t j = 0; j + 1 < route.size() && !near_route; ++j) {
         const Eigen::Vector2d e = route[j + 1] - route[j];
-        const double u = std::clamp((p - route[j]).dot(e) / std::max(e.squaredNorm(), 1e-12), 0.0, 1.0);
-        near_route = (route[j] + u * e - p).squaredNorm() < 4.0;
+        const double u =
+            std::clamp((p - route[j]).dot(e) / std::max(e.squaredNorm(), 1e-12), 0.0, 1.0);
+        near_route = (route[j] + u * e - p).squaredNorm() < clearance2;
       }
       if (!near_route) world_.scatterers.push_back(Scatterer{p, rcs, 0.0, 1.0});
     }
@@ -677,16 +741,18 @@ class RadarSimulator {
 
   /// [linear] loss factor of a return at range r [m].
   double range_loss(double r) const {
+    // (r_ref / r)^k 10^(-a r / 10000) as one exp of its log.
     const double rr = std::max(r, options_.near_range_limit);
-    return std::pow(options_.reference_range / rr, options_.range_loss_exponent) *
-           db_to_power(-options_.atmospheric_loss_db_per_km * rr / 1000.0);
+    return std::exp(options_.range_loss_exponent * (log_reference_range_ - std::log(rr)) -
+                    options_.atmospheric_loss_db_per_km * rr * (std::log(10.0) / 10000.0));
   }
   /// [linear] mean noise power at range r [m] before texture, shadowing, streaks and gain.
   double noise_floor(double r) const { return floor_clutter(r) + n_thermal_; }
   /// [linear] the range-dependent (clutter) part of noise_floor.
   double floor_clutter(double r) const {
     const double rr = std::max(r, options_.near_range_limit);
-    return n_floor_ / (1.0 + std::pow(rr / options_.noise_floor_knee_m, options_.noise_floor_exponent));
+    return n_floor_ /
+           (1.0 + std::pow(rr / options_.noise_floor_knee_m, options_.noise_floor_exponent));
   }
   /// Backscatter of wall `index` hit at `point` [m, W] with |cos incidence| c, relative to a
   /// matte reflectivity-1 wall at normal incidence: cos^q(incidence) for matte walls, a mirror lobe
@@ -702,7 +768,8 @@ class RadarSimulator {
     }
     if (options_.wall_texture_db > 0) {
       const double along = (point - wall.a).norm() / options_.wall_texture_m;
-      const double g = detail::value_noise_1d(world_.seed * 0x2545F4914F6CDD1DULL + static_cast<std::uint64_t>(index), along);
+      const double g = detail::value_noise_1d(
+          world_.seed * 0x2545F4914F6CDD1DULL + static_cast<std::uint64_t>(index), along);
       b *= std::exp(wall_texture_log_ * g - wall_texture_norm_);
     }
     return wall.reflectivity * b;
@@ -723,7 +790,8 @@ class RadarSimulator {
     Eigen::Vector2d pos[kSamples];
     double step = 0;  // [m] largest motion between successive samples
     for (int j = 0; j < kSamples; ++j) {
-      pos[j] = states[std::min(n_az - 1, j * (n_az - 1) / (kSamples - 1))].T_world_radar.translation();
+      pos[j] =
+          states[std::min(n_az - 1, j * (n_az - 1) / (kSamples - 1))].T_world_radar.translation();
       if (j > 0) step = std::max(step, (pos[j] - pos[j - 1]).norm());
     }
     Eigen::Vector2d centre = Eigen::Vector2d::Zero();
@@ -766,7 +834,8 @@ class RadarSimulator {
     bucket_items_.resize(bucket_start_.back());
     std::vector<int> fill(bucket_start_.begin(), bucket_start_.end() - 1);
     for (std::size_t k = 0; k < span_index_.size(); ++k)
-      for_buckets(span_lo_[k], span_hi_[k], [&](int b) { bucket_items_[fill[b]++] = span_index_[k]; });
+      for_buckets(span_lo_[k], span_hi_[k],
+                  [&](int b) { bucket_items_[fill[b]++] = span_index_[k]; });
   }
 
   template <typename F>
@@ -789,8 +858,8 @@ class RadarSimulator {
 
   /// (r / r_ref)^x: how much stronger the raw (uncompensated) signal of a return at r [m] is.
   double raw_weight(double r) const {
-    return std::pow(std::max(r, options_.near_range_limit) / options_.reference_range,
-                    options_.phase_noise_range_exponent);
+    return std::exp(options_.phase_noise_range_exponent *
+                    (std::log(std::max(r, options_.near_range_limit)) - log_reference_range_));
   }
 
   // The range-dependent noise floor of this azimuth: the clutter profile times the ground texture
@@ -804,7 +873,8 @@ class RadarSimulator {
       std::copy(noise_profile_.begin(), noise_profile_.end(), floor_row_.begin());
       return;
     }
-    const int step = std::max(1, static_cast<int>(options_.noise_floor_texture_m / 3.0 / sensor_.range_resolution));
+    const int step = std::max(
+        1, static_cast<int>(options_.noise_floor_texture_m / 3.0 / sensor_.range_resolution));
     const std::uint64_t key = detail::hash64(world_.seed ^ 0xC2B2AE3D27D4EB4FULL);
     const double inv_cell = 1.0 / options_.noise_floor_texture_m;
     std::size_t next_event = 0;
@@ -815,7 +885,8 @@ class RadarSimulator {
       double f = 1.0 - options_.noise_floor_shadowing * (1.0 - t * t);
       if (textured) {
         const Eigen::Vector2d p = origin + std::max(r, 0.0) * u;
-        f *= std::exp(floor_texture_log_ * detail::value_noise_2d(key, p.x() * inv_cell, p.y() * inv_cell) -
+        f *= std::exp(floor_texture_log_ *
+                          detail::value_noise_2d(key, p.x() * inv_cell, p.y() * inv_cell) -
                       floor_texture_norm_);
       }
       return f;
@@ -881,7 +952,8 @@ class RadarSimulator {
     const double density = power / width;
     b0 = std::max(b0, -0.5);
     b1 = std::min(b1, sensor_.bins - 0.5);
-    for (int m = static_cast<int>(std::floor(b0 + 0.5)); m <= static_cast<int>(std::floor(b1 + 0.5)) && m < sensor_.bins; ++m) {
+    for (int m = static_cast<int>(std::floor(b0 + 0.5));
+         m <= static_cast<int>(std::floor(b1 + 0.5)) && m < sensor_.bins; ++m) {
       const double overlap = std::min(b1, m + 0.5) - std::max(b0, m - 0.5);
       if (overlap > 0 && m >= 0) clutter_[m] += static_cast<float>(density * overlap);
     }
@@ -905,7 +977,8 @@ class RadarSimulator {
       for (const auto& h : *hits) known += h.range <= t_exit ? 1 : 0;
       return known < depth;
     });
-    std::sort(hits->begin(), hits->end(), [](const Event& a, const Event& b) { return a.range < b.range; });
+    std::sort(hits->begin(), hits->end(),
+              [](const Event& a, const Event& b) { return a.range < b.range; });
     if (static_cast<int>(hits->size()) > depth) hits->resize(depth);
   }
 
@@ -934,12 +1007,14 @@ class RadarSimulator {
     if (!leg_hits_.empty()) {
       const Event& h = leg_hits_.front();
       const double total = t1 + h.range;
-      const double p = base * slab_weight_[k] * wall_backscatter(h.wall, hit_point + h.range * dir, h.incidence_cos) *
+      const double p = base * slab_weight_[k] *
+                       wall_backscatter(h.wall, hit_point + h.range * dir, h.incidence_cos) *
                        range_loss(total);
       add_wall_return(total + shift, total, h.incidence_cos, p, rng);
     }
     // Scatterers on the leg, counted in the slab that contains them (angle seen from the mirrored
-    // radar, at distance t1 + along).
+    // radar, at distance t1 + along). Only the grid cells the leg's axis crosses are searched
+    // (4 m cells: wider than a slab out to several hundred metres), and the leg does not shadow.
     const std::uint32_t stamp = ++scatterer_counter_;
     grid_.traverse(hit_point, dir, leg_end, [&](std::size_t cell, double) {
       grid_.for_scatterers(static_cast<int>(cell), [&](int i) {
@@ -1025,7 +1100,8 @@ class RadarSimulator {
       for (const auto& c : candidates_) {
         const Scatterer& s = world_.scatterers[c.index];
         if (s.transmission >= 1.0 || c.half_width <= 0) continue;
-        const double cover = std::min(hi, c.delta + c.half_width) - std::max(lo, c.delta - c.half_width);
+        const double cover =
+            std::min(hi, c.delta + c.half_width) - std::max(lo, c.delta - c.half_width);
         if (cover <= 0) continue;
         const double factor = 1.0 - (1.0 - s.transmission) * std::min(1.0, cover / slab_width_);
         events_[k].push_back(Event{c.range - s.radius, factor, -1, 1.0});
@@ -1044,8 +1120,9 @@ class RadarSimulator {
         if (e.wall >= 0) {
           const Wall& wall = world_.walls[e.wall];
           const Eigen::Vector2d hit = origin + e.range * dir_world;
-          const double p = p_ref_ * slab_weight_[k] * wall_backscatter(e.wall, hit, e.incidence_cos) *
-                           range_loss(e.range) * t_front * t_front * gain;
+          const double p = p_ref_ * slab_weight_[k] *
+                           wall_backscatter(e.wall, hit, e.incidence_cos) * range_loss(e.range) *
+                           t_front * t_front * gain;
           add_wall_return(e.range + shift, e.range, e.incidence_cos, p, rng);
           if (wall.specular && options_.multipath && options_.multipath_gain > 0) {
             Eigen::Vector2d normal(-(wall.b - wall.a).y(), (wall.b - wall.a).x());
@@ -1063,7 +1140,8 @@ class RadarSimulator {
       const Scatterer& s = world_.scatterers[c.index];
       const double spread2 = s2 + c.half_width * c.half_width / 4.0;
       const double pattern = std::sqrt(s2 / spread2) * std::exp(-0.5 * c.delta * c.delta / spread2);
-      const int k = std::clamp(static_cast<int>(std::floor((c.delta + half_span_) / slab_width_)), 0, k_rays - 1);
+      const int k = std::clamp(static_cast<int>(std::floor((c.delta + half_span_) / slab_width_)),
+                               0, k_rays - 1);
       const double front = c.range - s.radius;
       const double t = transmission(k, front);
       const double p = p_ref_ * s.rcs * pattern * range_loss(c.range) * t * t * gain;
@@ -1076,12 +1154,16 @@ class RadarSimulator {
     }
 
     shade_floor(origin, R * Eigen::Vector2d(std::cos(alpha), std::sin(alpha)));
-    if (options_.ground_strike) add_ground(state, alpha, R, origin, doppler_shift(Eigen::Vector2d(std::cos(alpha), std::sin(alpha))), gain);
+    if (options_.ground_strike)
+      add_ground(state, alpha, R, origin,
+                 doppler_shift(Eigen::Vector2d(std::cos(alpha), std::sin(alpha))), gain);
 
     finish_row(gain, streak + phase_noise_ * row_raw_power_, rng, out);
   }
 
-  // Ground returns of the tilted beam (constant-gamma clutter), along the beam axis.
+  // Ground returns of the tilted beam (M6) along the beam axis, sampled every 1 % of range (at
+  // least 2 bins) over the window where the elevation pattern is above -35 dB, and laid into the
+  // clutter profile as distributed returns (they speckle like ground clutter does).
   void add_ground(const MotionState& state, double alpha, const Eigen::Matrix2d& R,
                   const Eigen::Vector2d& origin, double shift, double gain) {
     const double tau = -state.pitch * std::cos(alpha) + state.roll * std::sin(alpha);
@@ -1092,7 +1174,8 @@ class RadarSimulator {
     if (eps_hi <= 0 || z0 <= 0) return;
     // Range window of the flat-ground approximation, widened for terrain relief.
     double rho = std::max(options_.near_range_limit, z0 / std::tan(std::min(eps_hi, 1.4)) / 1.5);
-    const double rho_end = eps_lo > 0 ? std::min(max_range_, 1.5 * z0 / std::tan(eps_lo)) : max_range_;
+    const double rho_end =
+        eps_lo > 0 ? std::min(max_range_, 1.5 * z0 / std::tan(eps_lo)) : max_range_;
     const int centre = options_.sub_rays / 2;
     const bool flat = world_.terrain.waves.empty();
     const double gamma = db_to_power(options_.ground_gamma_db);
@@ -1110,8 +1193,9 @@ class RadarSimulator {
       if (psi > 0) {
         const double de = eps - tau;
         const double t = transmission(centre, rho);
-        density = p_ref_ * gamma * std::sin(psi) * std::exp(-0.5 * de * de / (sigma_el_ * sigma_el_)) *
-                  range_loss(rho) * (rho / options_.reference_range) * t * t * gain;
+        density = p_ref_ * gamma * std::pow(std::sin(psi), options_.ground_grazing_exponent) *
+                  std::exp(-0.5 * de * de / (sigma_el_ * sigma_el_)) * range_loss(rho) *
+                  (rho / options_.reference_range) * t * t * gain;
       }
       if (prev_rho >= 0 && (density > 0 || prev_density > 0)) {
         const double p = 0.5 * (density + prev_density) * (rho - prev_rho);
@@ -1146,11 +1230,14 @@ class RadarSimulator {
       float* xr = re_.data() + psf_half_;
       float* xi = im_.data() + psf_half_;
       float* scale = power;  // scratch until the power is computed below
-      for (int m = 0; m < n_bins; ++m) scale[m] = std::sqrt(1.5f * (floor_row[m] * a + b + clutter[m]));
+      for (int m = 0; m < n_bins; ++m)
+        scale[m] = std::sqrt(1.5f * (floor_row[m] * a + b + clutter[m]));
       for (int m = 0; m < n_bins; ++m) {
         const float s = scale[m] * 0x1.0p-31f;
-        xr[m] += s * static_cast<float>(static_cast<std::int32_t>(static_cast<std::uint32_t>(bits[m] >> 32)));
-        xi[m] += s * static_cast<float>(static_cast<std::int32_t>(static_cast<std::uint32_t>(bits[m])));
+        xr[m] += s * static_cast<float>(
+                         static_cast<std::int32_t>(static_cast<std::uint32_t>(bits[m] >> 32)));
+        xi[m] +=
+            s * static_cast<float>(static_cast<std::int32_t>(static_cast<std::uint32_t>(bits[m])));
       }
       conv_im_.assign(n_bins, 0.0f);
       float* ci = conv_im_.data();
@@ -1194,8 +1281,9 @@ class RadarSimulator {
   int psf_half_ = 1;
   std::vector<float> psf_amp_, psf_pow_;
   double psf_energy_ = 1;
-  double p_ref_ = 1, n_floor_ = 1, n_thermal_ = 1, phase_noise_ = 0;
-  double wall_texture_log_ = 0, wall_texture_norm_ = 0, floor_texture_log_ = 0, floor_texture_norm_ = 0;
+  double p_ref_ = 1, n_floor_ = 1, n_thermal_ = 1, phase_noise_ = 0, log_reference_range_ = 0;
+  double wall_texture_log_ = 0, wall_texture_norm_ = 0, floor_texture_log_ = 0,
+         floor_texture_norm_ = 0;
   double row_raw_power_ = 0;  ///< sum of P_i (r_i / r_ref)^x of the current azimuth (streaks)
   int max_wall_depth_ = 2;
   detail::SpatialGrid grid_;

@@ -24,8 +24,8 @@
 namespace drtr::sim {
 
 struct RadiometryBand {
-  double min_range = 0;  ///< [m]
-  double max_range = 0;  ///< [m]
+  double min_range = 0;                     ///< [m]
+  double max_range = 0;                     ///< [m]
   double mean = 0, median = 0, stddev = 0;  ///< [intensity units]
   std::int64_t pixels = 0;
 };
@@ -36,12 +36,12 @@ struct RadiometryStatistics {
   std::array<double, 4> mean_falloff{};
   /// median of band k / median of band 0.
   std::array<double, 4> median_falloff{};
-  double fraction_above = 0;      ///< of 4-70 m pixels above row mean + 2 row std
-  double runs_per_row = 0;        ///< runs of consecutive above-threshold bins in 4-70 m per row
-  double run_width_median = 0;    ///< [bins]
-  double run_width_p90 = 0;       ///< [bins]
-  double streak_cv = 0;           ///< CV of per-azimuth means over 4 m .. last bin
-  double streak_cv_far = 0;       ///< CV of per-azimuth means over 70 m .. last bin
+  double fraction_above = 0;    ///< of 4-70 m pixels above row mean + 2 row std
+  double runs_per_row = 0;      ///< runs of consecutive above-threshold bins in 4-70 m per row
+  double run_width_median = 0;  ///< [bins]
+  double run_width_p90 = 0;     ///< [bins]
+  double streak_cv = 0;         ///< CV of per-azimuth means over 4 m .. last bin
+  double streak_cv_far = 0;     ///< CV of per-azimuth means over 70 m .. last bin
 };
 
 namespace detail {

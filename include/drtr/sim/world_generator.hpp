@@ -146,7 +146,11 @@ inline Eigen::Vector2d rational_direction(double t) {
 /// A uniformly distributed direction (no libm): rejection sampling in the unit disc.
 inline Eigen::Vector2d random_direction(Rng& rng) {
   for (;;) {
-    const Eigen::Vector2d v(rng.uniform(-1, 1), rng.uniform(-1, 1));
+    // One draw per statement: argument evaluation order is unspecified in C++, and the same seed
+    // must give the same world under every compiler.
+    const double vx = rng.uniform(-1, 1);
+    const double vy = rng.uniform(-1, 1);
+    const Eigen::Vector2d v(vx, vy);
     const double n2 = v.squaredNorm();
     if (n2 > 1e-4 && n2 <= 1.0) return v / std::sqrt(n2);
   }
@@ -155,7 +159,9 @@ inline Eigen::Vector2d random_direction(Rng& rng) {
 /// A uniform point in the disc of radius r around c.
 inline Eigen::Vector2d random_in_disc(Rng& rng, const Eigen::Vector2d& c, double r) {
   for (;;) {
-    const Eigen::Vector2d v(rng.uniform(-1, 1), rng.uniform(-1, 1));
+    const double vx = rng.uniform(-1, 1);
+    const double vy = rng.uniform(-1, 1);
+    const Eigen::Vector2d v(vx, vy);
     if (v.squaredNorm() <= 1.0) return c + r * v;
   }
 }
@@ -189,7 +195,9 @@ inline WallGroup building(Rng& rng, double x0, double y0, double x1, double y1) 
 /// A parked car: about 4.5 x 1.8 m, metal (strong, sometimes specular sides).
 inline WallGroup car(Rng& rng, const Eigen::Vector2d& centre, const Eigen::Vector2d& axis,
                      double length, double width) {
-  return rectangle(centre, axis, length, width, rng.uniform(1.0, 2.5), rng.uniform() < 0.3);
+  const double reflectivity = rng.uniform(1.0, 2.5);
+  const bool specular = rng.uniform() < 0.3;
+  return rectangle(centre, axis, length, width, reflectivity, specular);
 }
 
 /// Terrain as a sum of plane waves with wavelengths in [lambda_min, lambda_max] [m] and
@@ -485,7 +493,8 @@ inline World make_corridor(std::uint64_t seed, const WorldOptions& o) {
 
   // Route: from the open area, a gentle swing onto the corridor's centre line at x = 0.
   std::vector<Eigen::Vector2d> route;
-  const double y_start = (rng.uniform() < 0.5 ? -1.0 : 1.0) * rng.uniform(8.0, 15.0);
+  const double y_side = rng.uniform() < 0.5 ? -1.0 : 1.0;
+  const double y_start = y_side * rng.uniform(8.0, 15.0);
   route.emplace_back(-approach, y_start);
   route.emplace_back(-0.45 * approach, y_start);
   route.emplace_back(-5.0, 0.0);
@@ -546,19 +555,23 @@ inline World make_corridor(std::uint64_t seed, const WorldOptions& o) {
   const int n_cars = mrng.uniform_int(1, 2);
   for (int c = 0; c < n_cars; ++c) {
     const double side = mrng.uniform() < 0.5 ? -1.0 : 1.0;
-    const Eigen::Vector2d centre_car(
-        mrng.uniform(-approach + 5.0, -20.0),
-        (side > 0 ? std::max(y_start, 0.0) : std::min(y_start, 0.0)) + side * mrng.uniform(6.0, 10.0));
-    groups.push_back(car(mrng, centre_car, rational_direction(mrng.uniform(-0.3, 0.3)),
-                         mrng.uniform(4.2, 4.9), mrng.uniform(1.7, 1.9)));
+    const double car_x = mrng.uniform(-approach + 5.0, -20.0);
+    const double car_y = (side > 0 ? std::max(y_start, 0.0) : std::min(y_start, 0.0)) +
+                         side * mrng.uniform(6.0, 10.0);
+    const Eigen::Vector2d centre_car(car_x, car_y);
+    const double car_yaw = mrng.uniform(-0.3, 0.3);
+    const double car_length = mrng.uniform(4.2, 4.9);
+    const double car_width = mrng.uniform(1.7, 1.9);
+    groups.push_back(car(mrng, centre_car, rational_direction(car_yaw), car_length, car_width));
   }
   {
     Scatterer tree;
     const double side = mrng.uniform() < 0.5 ? -1.0 : 1.0;
     tree.radius = mrng.uniform(1.5, 2.5);
-    tree.position = Eigen::Vector2d(mrng.uniform(-approach, -10.0),
-                                    (side > 0 ? std::max(y_start, 0.0) : std::min(y_start, 0.0)) +
-                                        side * mrng.uniform(7.0, 12.0));
+    const double tree_x = mrng.uniform(-approach, -10.0);
+    const double tree_y = (side > 0 ? std::max(y_start, 0.0) : std::min(y_start, 0.0)) +
+                          side * mrng.uniform(7.0, 12.0);
+    tree.position = Eigen::Vector2d(tree_x, tree_y);
     tree.rcs = mrng.uniform(0.1, 0.3);
     tree.transmission = mrng.uniform(0.5, 0.8);
     scatterers.push_back(tree);
@@ -651,7 +664,9 @@ inline World make_offroad(std::uint64_t seed, const WorldOptions& o) {
   // A point drawn uniformly in the band (rejection from the bounding box).
   const auto in_band = [&path, &lo, &hi, band](Rng& r) -> Eigen::Vector2d {
     for (;;) {
-      const Eigen::Vector2d c(r.uniform(lo.x(), hi.x()), r.uniform(lo.y(), hi.y()));
+      const double cx = r.uniform(lo.x(), hi.x());
+      const double cy = r.uniform(lo.y(), hi.y());
+      const Eigen::Vector2d c(cx, cy);
       if (path.distance_to(c) <= band) return c;
     }
   };
@@ -708,8 +723,12 @@ inline World make_offroad(std::uint64_t seed, const WorldOptions& o) {
         mrng.uniform_int(0, static_cast<int>(clearings.size()) - 1))];
     const Eigen::Vector2d c = random_in_disc(mrng, cl.c, cl.r);
     if (path.distance_to(c) < 10.0) continue;
-    WallGroup shed = rectangle(c, random_direction(mrng), mrng.uniform(3.0, 4.5),
-                               mrng.uniform(2.5, 3.5), mrng.uniform(1.0, 1.5), mrng.uniform() < 0.5);
+    const Eigen::Vector2d shed_axis = random_direction(mrng);
+    const double shed_length = mrng.uniform(3.0, 4.5);
+    const double shed_width = mrng.uniform(2.5, 3.5);
+    const double shed_reflectivity = mrng.uniform(1.0, 1.5);
+    const bool shed_specular = mrng.uniform() < 0.5;
+    WallGroup shed = rectangle(c, shed_axis, shed_length, shed_width, shed_reflectivity, shed_specular);
     groups.push_back(std::move(shed));
     break;
   }

@@ -1,0 +1,177 @@
+// drtr/odometry/gyro_bias.hpp: the stationary gyro-bias estimator of DRO (ALGORITHMS.md
+// section 2).
+//
+// While the radar stands still the true yaw rate is zero, so the gyro measures its bias plus
+// noise. The estimator is fed every scan's gyro samples with the odometry's speed estimate of that
+// scan and uses a scan only when it lies in a run of stationary scans:
+//   (B1) stationary scan:   speed < Options::stationary_speed               [m/s]
+//   (B2) a stationary scan is used once it is part of a run of at least Options::min_run
+//        consecutive stationary scans AND Options::guard_scans further stationary scans follow
+//        it; a moving scan discards the pending ones. The guard drops the last stationary scans
+//        before the vehicle moves off, whose speed estimate lags the start of the motion.
+// Initialisation from the mean of the first Options::init_duration seconds of used samples:
+//   (B3) b = sum_i w_i / count,   over the samples of the used scans, in order, until their
+//        duration reaches init_duration (summed across runs if the first stops are short);
+// then one exponential-moving-average step per used scan, with its mean rate m_k:
+//   (B4) b <- (1 - alpha) b + alpha m_k,   alpha = Options::ema_alpha.
+// The estimate is subtracted from every sample by the caller (corrected(), or the bias argument of
+// gyro_preintegration.hpp). The scan duration counted by (B3) is its sample count times its mean
+// sample spacing, so back-to-back scans add up to the elapsed time.
+//
+// Non-finite samples are skipped (and counted); a non-finite speed estimate (a failed solve) is
+// treated as moving. Nothing here throws except the constructor, for options outside their domain
+// (Error(kInvalidArgument)). Memory is bounded: pending scans are kept as sums, not samples.
+#pragma once
+
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <deque>
+#include <vector>
+
+#include "drtr/core/error.hpp"
+#include "drtr/core/gyro_sample.hpp"
+
+namespace drtr {
+
+class GyroBiasEstimator {
+ public:
+  struct Options {
+    /// [m/s] a scan is stationary when its speed estimate is below this (B1). Default 0.05.
+    double stationary_speed = 0.05;
+    /// Consecutive stationary scans needed before any of them is used (B2), >= 1. Default 3
+    /// (0.75 s at 4 Hz).
+    int min_run = 3;
+    /// Stationary scans that must follow a scan before it is used (B2), >= 0. Default 1.
+    int guard_scans = 1;
+    /// [s] duration of used samples averaged for the initial bias (B3), > 0. Default 2 (the
+    /// specification's ~1-3 s).
+    double init_duration = 2.0;
+    /// EMA weight of each used scan's mean rate after initialisation (B4), in (0, 1].
+    /// Default 0.01.
+    double ema_alpha = 0.01;
+    /// [rad/s] bias() before initialisation. Default 0.
+    double initial_bias = 0.0;
+  };
+
+  GyroBiasEstimator() : GyroBiasEstimator(Options{}) {}
+  explicit GyroBiasEstimator(const Options& options) : options_(options) {
+    ensure(options.stationary_speed > 0 && options.min_run >= 1 && options.guard_scans >= 0 &&
+               options.init_duration > 0 && options.ema_alpha > 0 && options.ema_alpha <= 1 &&
+               std::isfinite(options.initial_bias),
+           ErrorCode::kInvalidArgument,
+           "GyroBiasEstimator: need stationary_speed > 0, min_run >= 1, guard_scans >= 0, "
+           "init_duration > 0, 0 < ema_alpha <= 1 and a finite initial_bias");
+    bias_ = options.initial_bias;
+  }
+
+  /// Feeds one scan: its gyro samples (raw, bias not removed; rate in [rad/s] about radar z down)
+  /// and the odometry's speed estimate [m/s] for the scan. Returns the number of scans whose
+  /// samples entered the estimate on this call (0 while pending or moving).
+  int add_scan(const std::vector<GyroSample>& samples_in_scan, double speed_estimate) {
+    const bool stationary =
+        std::isfinite(speed_estimate) && std::abs(speed_estimate) < options_.stationary_speed;
+    if (!stationary) {
+      discarded_scans_ += static_cast<int>(pending_.size());
+      pending_.clear();
+      run_ = 0;
+      return 0;
+    }
+    ++run_;
+    ScanSums sums;
+    for (std::size_t i = 0; i < samples_in_scan.size(); ++i) {
+      const GyroSample& s = samples_in_scan[i];
+      if (!std::isfinite(s.yaw_rate)) {
+        ++non_finite_skipped_;
+        continue;
+      }
+      sums.sum += s.yaw_rate;
+      ++sums.count;
+      if (sums.count == 1) sums.first_us = s.time_us;
+      sums.last_us = s.time_us;
+    }
+    pending_.push_back(sums);
+    int used = 0;
+    // (B2): the run is long enough, and the front scan has guard_scans stationary successors.
+    while (run_ >= options_.min_run &&
+           static_cast<int>(pending_.size()) > options_.guard_scans) {
+      use(pending_.front());
+      pending_.pop_front();
+      ++used;
+    }
+    return used;
+  }
+
+  /// [rad/s] the current estimate (Options::initial_bias until initialised()).
+  double bias() const { return bias_; }
+  /// True once init_duration seconds of stationary samples have been averaged (B3).
+  bool initialised() const { return initialised_; }
+  /// [rad/s] a raw rate with the bias removed.
+  double corrected(double yaw_rate) const { return yaw_rate - bias_; }
+  /// The samples with the bias removed.
+  std::vector<GyroSample> corrected(const std::vector<GyroSample>& samples) const {
+    std::vector<GyroSample> out(samples);
+    for (GyroSample& s : out) s.yaw_rate -= bias_;
+    return out;
+  }
+
+  /// Scans whose samples entered the estimate.
+  int used_scans() const { return used_scans_; }
+  /// Stationary scans dropped because motion followed before (B2) accepted them.
+  int discarded_scans() const { return discarded_scans_; }
+  /// Consecutive stationary scans up to the last one fed.
+  int stationary_run() const { return run_; }
+  /// [s] duration of the samples averaged so far for the initial bias (B3).
+  double init_time() const { return init_time_; }
+  /// Non-finite samples skipped in stationary scans.
+  int non_finite_skipped() const { return non_finite_skipped_; }
+  const Options& options() const { return options_; }
+
+  /// Forgets everything, back to the freshly constructed state.
+  void reset() { *this = GyroBiasEstimator(options_); }
+
+ private:
+  struct ScanSums {
+    double sum = 0;            // [rad/s] sum of the finite rates
+    int count = 0;             // finite samples
+    std::int64_t first_us = 0; // [us] first and last finite sample times
+    std::int64_t last_us = 0;
+    // [s] count times the mean spacing, (B3)'s duration of the scan.
+    double duration() const {
+      if (count < 2) return 0.0;
+      return static_cast<double>(last_us - first_us) * 1e-6 * count / (count - 1);
+    }
+  };
+
+  void use(const ScanSums& s) {
+    ++used_scans_;
+    if (s.count == 0) return;  // a stationary scan whose gyro dropped out: nothing to learn
+    if (!initialised_) {
+      // (B3)
+      init_sum_ += s.sum;
+      init_count_ += s.count;
+      init_time_ += s.duration();
+      if (init_time_ >= options_.init_duration) {
+        bias_ = init_sum_ / static_cast<double>(init_count_);
+        initialised_ = true;
+      }
+      return;
+    }
+    // (B4)
+    bias_ = (1 - options_.ema_alpha) * bias_ + options_.ema_alpha * (s.sum / s.count);
+  }
+
+  Options options_;
+  double bias_ = 0;
+  bool initialised_ = false;
+  std::deque<ScanSums> pending_;  // stationary scans not yet accepted by (B2)
+  int run_ = 0;
+  double init_sum_ = 0;
+  long long init_count_ = 0;
+  double init_time_ = 0;
+  int used_scans_ = 0;
+  int discarded_scans_ = 0;
+  int non_finite_skipped_ = 0;
+};
+
+}  // namespace drtr
