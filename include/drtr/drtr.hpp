@@ -28,3 +28,8 @@
 #include "drtr/sim/gyro_model.hpp"
 #include "drtr/sim/radar_model.hpp"
 #include "drtr/sim/radiometry.hpp"
+#include "drtr/sim/drive.hpp"
+
+#include "drtr/odometry/gyro_preintegration.hpp"
+#include "drtr/odometry/gyro_bias.hpp"
+#include "drtr/odometry/undistortion.hpp"

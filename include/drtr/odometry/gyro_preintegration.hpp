@@ -69,7 +69,7 @@ enum class GyroStatus {
   kPatched,    ///< usable, but non-finite samples were skipped or an end was extrapolated flat,
                ///< each unsupported span at most max_gap_us long
   kGap,        ///< some span longer than max_gap_us has no sample: flag the frame
-  kNoSamples,  ///< no finite sample near the interval: the rate is taken as 0 - bias; flag it
+  kNoSamples,  ///< no finite sample at all: the rate is taken as 0 - bias; flag the frame
 };
 
 inline const char* to_string(GyroStatus status) {
