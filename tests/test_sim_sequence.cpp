@@ -7,6 +7,7 @@
 #include "drtr/io/boreas_sequence.hpp"
 #include "drtr/io/sequence_writer.hpp"
 #include "drtr/sim/drive.hpp"
+#include "drtr/sim/vehicle_model.hpp"
 #include "run_program.hpp"
 
 namespace drtr {
@@ -141,6 +142,49 @@ TEST(SimSequence, SameSeedSameBytesAndBadOptionsRefused) {
   const auto again = run_drtr("simulate --duration 1 --no-figure --out " + quote(dir.file("a")));
   EXPECT_EQ(again.exit_code, 1);
   EXPECT_NE(again.err.find("already holds scans"), std::string::npos) << again.err;
+}
+
+}  // namespace
+}  // namespace drtr
+
+namespace drtr {
+namespace {
+
+// Closed loop: a controller steps the vehicle model; the radar renders each scan from the
+// vehicle's recorded motion (so it is motion-distorted) and the gyro samples the same motion.
+TEST(SimClosedLoop, VehicleModelDrivesTheRadarAndGyro) {
+  const sim::World world = sim::make_world(sim::WorldKind::kStructured, 4);
+  const sim::Path path = sim::make_path(world);
+  const std::int64_t t0 = 1733239500000000LL;
+  sim::VehicleModel vehicle(path.pose_at(5.0), t0, world.terrain);
+  sim::RadarSimulator radar(world, sensor_parameters<RAS6>(), {}, 11);
+  const double dt = 0.1, speed = 1.0, yaw_rate = 0.2;
+  std::vector<ScanImagef> scans;
+  for (int step = 1; step <= 20; ++step) {  // 2 s at 10 Hz control
+    vehicle.step({speed, yaw_rate}, dt);
+    const std::int64_t scan_start = t0 + 250000 * static_cast<std::int64_t>(scans.size());
+    if (vehicle.time_us() >= scan_start + 250000)  // the whole revolution has been driven
+      scans.push_back(radar.simulate_scan(scan_start, vehicle.motion_function(),
+                                          static_cast<std::uint32_t>(scans.size())));
+  }
+  ASSERT_EQ(scans.size(), 8u);
+  for (const auto& scan : scans) {
+    EXPECT_NO_THROW(scan.validate());
+    EXPECT_GT(scan.intensity.maxCoeff(), 100.0f);  // buildings are seen
+  }
+  // The pose moved as commanded (first-order yaw-rate lag: the heading lags w t a little).
+  const sim::MotionState end = vehicle.motion_function()(t0 + 2000000);
+  EXPECT_NEAR((end.T_world_radar.translation() - path.pose_at(5.0).translation()).norm(), 2.0, 0.1);
+  const double turned = end.T_world_radar.angle() - path.pose_at(5.0).angle();
+  EXPECT_GT(std::remainder(turned, 2 * M_PI), 0.25);
+  EXPECT_LT(std::remainder(turned, 2 * M_PI), 0.4);
+  // The gyro sees the executed yaw rate plus its bias once the lag has settled.
+  sim::GyroModelOptions g;
+  g.seed = 3;
+  const auto gyro = sim::simulate_gyro(vehicle.motion_function(), t0 + 1500000, t0 + 2000000, g);
+  double mean = 0;
+  for (const auto& s : gyro) mean += s.yaw_rate;
+  EXPECT_NEAR(mean / gyro.size(), yaw_rate + g.bias, 0.01);
 }
 
 }  // namespace
