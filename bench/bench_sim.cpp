@@ -69,6 +69,17 @@ void BM_ConstructSimulator_Structured(benchmark::State& state) {
 }
 BENCHMARK(BM_ConstructSimulator_Structured)->Unit(benchmark::kMillisecond);
 
+// Generating a world from its seed.
+void BM_MakeWorld(benchmark::State& state) {
+  const auto kind = static_cast<drtr::sim::WorldKind>(state.range(0));
+  for (auto _ : state) {
+    drtr::sim::World world = drtr::sim::make_world(kind, 11);
+    benchmark::DoNotOptimize(world.walls.data());
+  }
+  state.SetLabel(drtr::sim::to_string(kind));
+}
+BENCHMARK(BM_MakeWorld)->DenseRange(0, 2)->Unit(benchmark::kMillisecond);
+
 }  // namespace
 
 BENCHMARK_MAIN();

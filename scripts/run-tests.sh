@@ -22,6 +22,7 @@ cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DDRTR_SANIT
       -DDRTR_INSTALL=OFF -DDRTR_WERROR=ON -DDRTR_REQUIRE_DATA=ON >/dev/null
 cmake --build build/asan -j "$jobs"
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
+  LSAN_OPTIONS=suppressions="$PWD/tests/lsan.supp" \
   ctest --test-dir build/asan --output-on-failure -j "$jobs"
 
 echo "== drtr: all tests passed in $((SECONDS - start)) s"

@@ -18,7 +18,8 @@ set(DRTR_ALL_TEST_SOURCES
   test_colossus.cpp
   test_sim_world.cpp
   test_sim_radar.cpp
-  test_odometry_blocks.cpp)
+  test_odometry_blocks.cpp
+  test_preprocessing.cpp)
 if(DRTR_BUILD_EXAMPLES)
   list(APPEND DRTR_ALL_TEST_SOURCES test_cli.cpp test_sim_sequence.cpp)  # run the drtr program
 endif()

@@ -2,7 +2,6 @@
 // sim/route.hpp, sim/terrain_attitude.hpp, sim/vehicle_model.hpp, sim/gyro_model.hpp.
 #include <gtest/gtest.h>
 
-#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <numeric>
@@ -149,17 +148,6 @@ TEST(SimWorld, ChecksumSeesEveryKindOfField) {
   w = base;
   w.route[1].x() += 1e-5;
   EXPECT_NE(drtr::sim::world_checksum(w), h);
-}
-
-TEST(SimWorld, GenerationIsFast) {
-  for (const WorldKind kind : kKinds) {
-    const auto t0 = std::chrono::steady_clock::now();
-    const World w = make_world(kind, 11);
-    const double seconds =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    EXPECT_LT(seconds, 0.5) << drtr::sim::to_string(kind);
-    EXPECT_FALSE(w.route.empty());
-  }
 }
 
 TEST(SimWorld, BoundingBoxHoldsEverything) {

@@ -33,3 +33,4 @@
 #include "drtr/odometry/gyro_preintegration.hpp"
 #include "drtr/odometry/gyro_bias.hpp"
 #include "drtr/odometry/undistortion.hpp"
+#include "drtr/odometry/preprocessing.hpp"
