@@ -40,19 +40,11 @@ class Figure {
   cairo_t* cr() { return cr_; }
 
   void title(double x, double y, const std::string& text, double size = 16) {
-    cairo_set_source_rgb(cr_, 0, 0, 0);
-    cairo_select_font_face(cr_, "sans-serif", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_BOLD);
-    cairo_set_font_size(cr_, size);
-    cairo_move_to(cr_, x, y);
-    cairo_show_text(cr_, text.c_str());
+    draw_text(x, y, text, size, CAIRO_FONT_WEIGHT_BOLD, 0.0);
   }
 
   void text(double x, double y, const std::string& text, double size = 12) {
-    cairo_set_source_rgb(cr_, 0.1, 0.1, 0.1);
-    cairo_select_font_face(cr_, "sans-serif", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
-    cairo_set_font_size(cr_, size);
-    cairo_move_to(cr_, x, y);
-    cairo_show_text(cr_, text.c_str());
+    draw_text(x, y, text, size, CAIRO_FONT_WEIGHT_NORMAL, 0.1);
   }
 
   /// Draws a grayscale image into the box (x, y, w, h), mapping [lo, hi] to black..white with a
@@ -104,6 +96,15 @@ class Figure {
   }
 
  private:
+  void draw_text(double x, double y, const std::string& text, double size,
+                 cairo_font_weight_t weight, double gray) {
+    cairo_set_source_rgb(cr_, gray, gray, gray);
+    cairo_select_font_face(cr_, "sans-serif", CAIRO_FONT_SLANT_NORMAL, weight);
+    cairo_set_font_size(cr_, size);
+    cairo_move_to(cr_, x, y);
+    cairo_show_text(cr_, text.c_str());
+  }
+
   cairo_surface_t* surface_;
   cairo_t* cr_;
 };

@@ -58,6 +58,7 @@ inline RadarPoseRecord radar_pose_record(const sim::MotionState& s, double mount
   r.roll = rpy[0];
   r.pitch = rpy[1];
   r.heading = rpy[2];
+  // Rebuild the pose from the written angles so the record equals what read_radar_poses returns.
   r.T_enu_radar = T_enu_radar_from_rpy(r.T_enu_radar(0, 3), r.T_enu_radar(1, 3),
                                        r.T_enu_radar(2, 3), r.roll, r.pitch, r.heading);
   r.velocity_enu = r.T_enu_radar.topLeftCorner<3, 3>() *
