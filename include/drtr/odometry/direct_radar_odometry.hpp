@@ -1,0 +1,615 @@
+// drtr/odometry/direct_radar_odometry.hpp: DRO, the Doppler-aware direct radar odometry of
+// ALGORITHMS.md section 2, as one pipeline that composes the odometry components:
+//
+//   per scan k (first azimuth time t_k, report time t'_k = the scan's PNG-name time):
+//   1. preprocess_scan                                        (P1)-(P4)   preprocessing.hpp
+//   2. predict the start pose from the previous motion state:
+//        T_map_k = T_map_{k-1} * T(x_{k-1}; t_{k-1} -> t_k)   (G4)/(G5)  gyro_preintegration.hpp
+//      A constant-velocity fit over a scan whose velocity changes at a rate a is the velocity
+//      at about 3/8 of the scan (the displacement's lever arm is tau), so with
+//      acceleration_compensation the interval [t_{k-1}, t_k] is integrated with
+//        (A1) v = v_{k-1} + a ((t_k - t_{k-1}) / 2 - 3 T / 8),  a = (v_{k-1} - v_{k-3}) / (t_{k-1} - t_{k-3}),
+//      |a| <= max_acceleration (a = 0 until three scans follow a failed frame or a gap);
+//   3. maximise J(x_k) = J_C + lambda J_D against the smoothed scan at T_map_k
+//                                                             (O1)        odometry_problem.hpp
+//      from x_{k-1} (0 when its speed < min_init_speed); on the first scan only J_D can be used,
+//      from the single-frame Doppler estimate;                           doppler_term.hpp
+//   4. degraded mode: when |v_k - v_{k-1}| > max_acceleration * scan period, re-solve with the
+//      robust weights (C4) from x_{k-1}; if the change is still too large the frame FAILS: it
+//      keeps the constant-velocity prediction x_{k-1} and is flagged, never silently accepted;
+//   5. insert the scan, undistorted at x_k, into the smoothed scan at T_map_k  (S1) smoothed_scan.hpp
+//   6. gyro bias: stationary scans update it (B1)-(B4), gyro_bias.hpp. "Speed < 0.05 m/s over
+//      several consecutive scans" is judged on the mean velocity of the last bias_min_run scans:
+//      a single scan's velocity of a radar standing still scatters by a few cm/s (more without
+//      Doppler), which would break the runs of (B2) too often. A stationary scan (that mean and
+//      its own speed below stationary_speed, turning slower than zero_velocity_max_yaw_rate)
+//      does not move the pose (zero-velocity update, free);
+//   7. report T_first_k = T_map_first^-1 T_map_k T(x_k; t_k -> t'_k), T_prev_curr, x_k.
+//
+// The map is kept in the frame of the first scan start ("map"), which is the reference's moving
+// the old map by the predicted motion without re-interpolating it (smoothed_scan.hpp). Inserting
+// scan k right after its solve, at T_map_k, is the same as the reference's inserting it when
+// scan k+1 arrives, re-expressed in that scan's start frame.
+//
+// Bad input never throws out of process() for a property of the data; it is flagged on the frame:
+//   - scan times that jump by more than max_time_gap_factor scan periods: kTimeGap (constant
+//     velocity over the gap; the solve then corrects the new scan's own motion);
+//   - gyro samples missing or NaN over the scan: GyroCoverage not usable -> the frame is solved
+//     with the yaw-rate model instead (kGyroUnusable); patched spans give kGyroPatched;
+//   - a scan with no return above threshold (or too few inside the map): kNoReturns, the frame
+//     fails and keeps the prediction, the map is not updated;
+//   - the forward speed changing sign (driving backwards): kReversal, reported, solved normally.
+// Structural errors (a scan of another sensor, non-increasing azimuth times, bad options) throw
+// Error with a clear message.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <optional>
+#include <cstdio>
+#include <limits>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+#include "drtr/core/error.hpp"
+#include "drtr/core/gyro_sample.hpp"
+#include "drtr/core/scan_image.hpp"
+#include "drtr/core/se2.hpp"
+#include "drtr/core/sensor_traits.hpp"
+#include "drtr/odometry/correlation_objective.hpp"
+#include "drtr/odometry/doppler_term.hpp"
+#include "drtr/odometry/gyro_bias.hpp"
+#include "drtr/odometry/gyro_preintegration.hpp"
+#include "drtr/odometry/odometry_problem.hpp"
+#include "drtr/odometry/odometry_solver.hpp"
+#include "drtr/odometry/preprocessing.hpp"
+#include "drtr/odometry/smoothed_scan.hpp"
+#include "drtr/odometry/undistortion.hpp"
+
+namespace drtr {
+
+/// Which maximiser step 3 uses.
+enum class OdometrySolverKind {
+  kNewton,          ///< damped Newton on the smooth model (default: fast)
+  kGradientAscent,  ///< the reference normalised gradient ascent (slow)
+};
+
+/// Every option of the pipeline, flat. Defaults are the published values of ALGORITHMS.md
+/// section 2 unless marked "free"; negative "sensor default" values resolve per sensor.
+struct DirectRadarOdometryOptions {
+  // --- preprocessing (P1)-(P4)
+  double min_range_m = -1.0;      ///< [m] nearest range used; < 0: sensor (4 m RAS6, 2.5 m RAS3)
+  double max_range_m = -1.0;      ///< [m] farthest range used; < 0: sensor (70 m RAS6, 68 m RAS3)
+  double threshold_std = 2.0;     ///< [row std] (P2)
+  int blur_taps = 9;              ///< [bins] (P3), odd
+  double blur_sigma_bins = 3.0;   ///< [bins] (P3)
+  // --- smoothed scan (S1)
+  double map_resolution_m = -1.0; ///< [m/px] < 0: 0.1, 0.05 on RAS3
+  double map_radius_m = -1.0;     ///< [m] < 0: 150, 80 on RAS3
+  double beta_ema = 0.25;         ///< EMA weight of the new scan (DRT&R; the odometry code used 0.1)
+  double map_recentre_distance_m = 20.0;  ///< [m] free: how far the window lags the radar
+  // --- Doppler (U1), (O1)
+  bool use_doppler = true;        ///< use J_D and the Doppler correction when chirps alternate
+  std::optional<double> doppler_beta;  ///< [s] unset: DopplerConstants::beta(sensor kappa)
+  double up_chirp_sign = 1.0;     ///< s_n on up-chirp rows: +1 devkit (default), -1 DRO code
+  double constant_chirp_sign = 1.0;  ///< s_n of sensors without alternating chirps
+  double doppler_weight = 1.0;    ///< lambda of (O1)
+  double doppler_hessian_step_mps = 0.05;  ///< [m/s] (O4)
+  DopplerTermOptions doppler_term;         ///< GP length scales and noise of J_D
+  DopplerVelocityOptions doppler_velocity; ///< first-scan single-frame estimate
+  // --- gyro (G1)-(G4), bias (B1)-(B4)
+  bool use_gyro = true;           ///< use gyro samples when process() is given them
+  std::int64_t max_gyro_gap_us = 25000;  ///< [us] longer spans without a sample: gyro unusable
+  double stationary_speed_mps = 0.05;    ///< [m/s] (B1)
+  int bias_min_run = 3;           ///< [scans] (B2)
+  int bias_guard_scans = 1;       ///< [scans] (B2)
+  double bias_init_duration_s = 2.0;  ///< [s] (B3)
+  double bias_ema_alpha = 0.01;   ///< (B4)
+  double initial_gyro_bias = 0.0; ///< [rad/s] before the first stationary estimate
+  /// Free: zero-velocity update. A scan that is stationary by the test of step 6, and turns
+  /// slower than zero_velocity_max_yaw_rate, does not move the pose: the gyro bias is not known
+  /// during the stationary start, and integrating it would turn the whole trajectory.
+  bool zero_velocity_update = true;
+  double zero_velocity_max_yaw_rate = 0.02;  ///< [rad/s] faster turning: never stationary
+  // --- solver
+  OdometrySolverKind solver = OdometrySolverKind::kNewton;
+  GradientAscentOptions gradient_ascent;  ///< (R1)-(R3): q 0.1, 1e-5, 1e-5, 1e-6, 250
+  NewtonOptions newton;                   ///< (N1)-(N3)
+  double min_init_speed_mps = 0.75;  ///< [m/s] below: start the solve from 0
+  /// Free (not in the reference): carry the previous scan start to the next one with the mean
+  /// velocity of that interval under constant acceleration, (A1), instead of the scan's own
+  /// constant-velocity fit, which lags it by a T/8 (T the scan duration): 8 mm per scan at
+  /// 1 m/s^2, 0.5 % of the distance over an acceleration. false: the reference behaviour.
+  bool acceleration_compensation = true;
+  double max_acceleration_mps2 = 10.0;  ///< [m/s^2] speed change that triggers the degraded mode
+  double degraded_power = 6.0;     ///< exponent of (C4)
+  int min_pixels = 200;            ///< fewer non-zero pixels (inside the map): kNoReturns
+  // --- time
+  double max_time_gap_factor = 1.5;  ///< scan starts further apart than this many periods: kTimeGap
+};
+
+/// How a frame's motion was obtained.
+enum class FrameStatus {
+  kOk,          ///< solved against the smoothed scan (with the Doppler term where available)
+  kFirstFrame,  ///< first scan: Doppler term alone (alternating chirps) or zero velocity
+  kDegraded,    ///< solved again with the robust weights (C4); accepted
+  kFailed,      ///< no trustworthy solve: constant-velocity prediction kept; see flags/message
+};
+
+inline const char* to_string(FrameStatus status) {
+  switch (status) {
+    case FrameStatus::kOk: return "ok";
+    case FrameStatus::kFirstFrame: return "first frame";
+    case FrameStatus::kDegraded: return "degraded";
+    case FrameStatus::kFailed: return "failed";
+  }
+  return "unknown";
+}
+
+/// Conditions reported on a frame (bit flags).
+enum FrameFlag : unsigned {
+  kTimeGap = 1u << 0,        ///< the scan started more than max_time_gap_factor periods late
+  kGyroUnusable = 1u << 1,   ///< gyro missing/gapped: solved with the yaw-rate model
+  kGyroPatched = 1u << 2,    ///< some gyro samples were NaN/skipped or extrapolated
+  kNoReturns = 1u << 3,      ///< too few returns above threshold
+  kReversal = 1u << 4,       ///< the forward velocity changed sign
+  kSolverFailure = 1u << 5,  ///< the solver reported a numerical failure
+  kAcceleration = 1u << 6,   ///< the speed change exceeded max_acceleration * period
+};
+
+/// Wall-clock time of the stages of one frame [ms].
+struct FrameTimings {
+  double preprocess_ms = 0;
+  double solve_ms = 0;
+  double map_update_ms = 0;
+  double total_ms = 0;
+};
+
+struct OdometryFrame {
+  int index = 0;                 ///< scan number since construction / reset
+  std::int64_t time_us = 0;      ///< [us] report time: the scan's name time
+  std::int64_t start_us = 0;     ///< [us] first azimuth time
+  SE2<double> T_prev_curr;       ///< radar pose at time_us in the frame at the previous time_us
+  SE2<double> T_first_curr;      ///< radar pose at time_us in the frame of the first scan
+  Eigen::Vector2d velocity = Eigen::Vector2d::Zero();  ///< [m/s] v_k (radar frame)
+  double yaw_rate = 0;           ///< [rad/s] w_k estimated, or the mean gyro rate over the scan
+  bool used_gyro = false;        ///< the scan was solved with the gyro model
+  bool stationary = false;       ///< zero-velocity update: the radar stood still (step 6)
+  double gyro_bias = 0;          ///< [rad/s] bias subtracted for this scan
+  FrameStatus status = FrameStatus::kOk;
+  unsigned flags = 0;            ///< FrameFlag bits
+  SolverStatus solver_status = SolverStatus::kConverged;
+  int iterations = 0;            ///< solver iterations (both solves in the degraded mode)
+  int pixels = 0;                ///< non-zero preprocessed pixels
+  double objective = 0;          ///< J at the solution
+  std::string message;           ///< why, for flagged frames
+  FrameTimings timings;
+
+  bool failed() const { return status == FrameStatus::kFailed; }
+  bool has(FrameFlag flag) const { return (flags & flag) != 0; }
+};
+
+template <typename Scalar = float>
+class DirectRadarOdometry {
+ public:
+  using Vector2 = Eigen::Matrix<Scalar, 2, 1>;
+
+  explicit DirectRadarOdometry(const SensorParameters& sensor,
+                               const DirectRadarOdometryOptions& options = {})
+      : sensor_(sensor),
+        options_(options),
+        map_(map_options(sensor, options)),
+        bias_(bias_options(options)) {
+    ensure(options.max_acceleration_mps2 > 0 && options.max_time_gap_factor > 1 &&
+               options.min_init_speed_mps >= 0 && options.min_pixels >= 0 &&
+               options.doppler_weight >= 0 && options.doppler_hessian_step_mps > 0 &&
+               options.degraded_power >= 0,
+           ErrorCode::kInvalidArgument,
+           "odometry options: max_acceleration > 0, max_time_gap_factor > 1, min_init_speed >= 0, "
+           "min_pixels >= 0, doppler_weight >= 0, doppler_hessian_step > 0, degraded_power >= 0");
+    options_.gradient_ascent.validate();
+    options_.newton.validate();
+    preprocess_options_.min_range_m = options.min_range_m;
+    preprocess_options_.max_range_m = options.max_range_m;
+    preprocess_options_.threshold_std = options.threshold_std;
+    preprocess_options_.blur_taps = options.blur_taps;
+    preprocess_options_.blur_sigma_bins = options.blur_sigma_bins;
+    doppler_options_.beta = options.use_doppler ? options.doppler_beta : std::optional<double>(0.0);
+    doppler_options_.up_chirp_sign = options.up_chirp_sign;
+    doppler_options_.constant_chirp_sign = options.constant_chirp_sign;
+  }
+
+  const DirectRadarOdometryOptions& options() const { return options_; }
+  const SensorParameters& sensor() const { return sensor_; }
+  const SmoothedScan<Scalar>& smoothed_scan() const { return map_; }
+  const GyroBiasEstimator& gyro_bias() const { return bias_; }
+  int frames() const { return frame_index_; }
+
+  /// Forgets every scan (the next one is a first frame); keeps the gyro bias estimate.
+  void reset() {
+    map_.reset();
+    recent_velocity_.clear();
+    history_.clear();
+    frame_index_ = 0;
+  }
+
+  /// Processes the next scan. `gyro`: yaw-rate samples about the radar z axis (down) [rad/s],
+  /// increasing in time, covering at least the previous scan start to this scan's last azimuth
+  /// (the whole recording is fine); nullptr or use_gyro = false: the yaw-rate model.
+  template <typename ImageScalar>
+  OdometryFrame process(const ScanImage<ImageScalar>& scan,
+                        const std::vector<GyroSample>* gyro = nullptr) {
+    using Clock = std::chrono::steady_clock;
+    const auto t0 = Clock::now();
+    ensure(scan.bins() == sensor_.bins && std::string(scan.sensor.name) == sensor_.name,
+           ErrorCode::kInconsistent,
+           std::string("odometry: the scan is from ") + scan.sensor.name + " with " +
+               std::to_string(scan.bins()) + " bins, the odometry was made for " + sensor_.name +
+               " with " + std::to_string(sensor_.bins));
+    OdometryFrame frame;
+    frame.index = frame_index_;
+    frame.start_us = scan.time_us.front();
+    frame.time_us = scan.name_time(sensor_.naming);
+    // Constants of (U1) first: they check the azimuth times and chirp flags.
+    std::vector<AzimuthConstants<Scalar>> azimuths =
+        azimuth_constants<Scalar>(scan, doppler_options_);
+
+    // 1. preprocessing
+    preprocess_scan(cast_scan(scan), preprocess_options_, pre_);
+    frame.pixels = static_cast<int>(pre_.pixels.size());
+    const auto t1 = Clock::now();
+
+    const bool first = frame_index_ == 0;
+    const double period_s = sensor_.scan_period();
+    // 2. prediction of this scan's start pose
+    std::optional<GyroSignal> signal;
+    bool gyro_ok = false;
+    if (gyro && options_.use_gyro && !gyro->empty()) {
+      GyroPreintegrationOptions gopt;
+      gopt.max_gap_us = options_.max_gyro_gap_us;
+      const std::int64_t begin = first ? frame.start_us : std::min(previous_.start_us, frame.start_us);
+      signal.emplace(*gyro, bias_.bias(), begin, scan.time_us.back(), gopt);
+      const GyroCoverage& coverage = signal->coverage();
+      gyro_ok = coverage.usable();
+      if (!gyro_ok) {
+        frame.flags |= kGyroUnusable;
+        add_message(frame, coverage.message() + "; yaw rate estimated instead");
+      } else if (coverage.status == GyroStatus::kPatched) {
+        frame.flags |= kGyroPatched;
+        add_message(frame, coverage.message());
+      }
+    }
+    frame.gyro_bias = bias_.bias();
+    SE2<double> T_map_start;  // this scan's start in the map frame
+    if (!first) {
+      const std::int64_t dt_us = frame.start_us - previous_.start_us;
+      ensure(dt_us > 0, ErrorCode::kInconsistent,
+             "odometry: scan starts at " + std::to_string(frame.start_us) +
+                 " us, not after the previous scan's start " + std::to_string(previous_.start_us));
+      if (static_cast<double>(dt_us) * 1e-6 > options_.max_time_gap_factor * period_s) {
+        frame.flags |= kTimeGap;
+        add_message(frame, "scan started " + std::to_string(dt_us / 1000) +
+                               " ms after the previous one: constant velocity over the gap");
+      }
+      T_map_start = previous_.stationary
+                        ? previous_.T_map_start
+                        : previous_.T_map_start *
+                              motion(predicted_velocity(frame.start_us), previous_.yaw_rate,
+                                     previous_.used_gyro && gyro_ok ? &*signal : nullptr,
+                                     previous_.start_us, frame.start_us);
+    }
+
+    // 3. solve
+    const bool use_gyro_model = gyro_ok;
+    frame.used_gyro = use_gyro_model;
+    std::optional<Undistortion<Scalar>> h;
+    if (use_gyro_model) {
+      const GyroPreintegration<Scalar> pre_gyro = preintegrate_gyro<Scalar>(*signal, scan.time_us);
+      h.emplace(std::move(azimuths), pre_gyro);
+    } else {
+      h.emplace(std::move(azimuths));
+    }
+    objective_.reset(pre_, sensor_.range_resolution, sensor_.range_offset);
+    const bool doppler_wanted = options_.use_doppler && sensor_.alternating_chirp;
+    std::optional<DopplerTerm<Scalar>> doppler;
+    if (doppler_wanted)
+      doppler.emplace(pre_, scan, doppler_options_for_term(), options_.doppler_term);
+    const SE2<Scalar> T_map_start_s = T_map_start.template cast<Scalar>();
+    const bool has_map = !map_.empty();
+
+    Eigen::Vector3d x0 = Eigen::Vector3d::Zero();
+    if (!first && previous_.velocity.norm() >= options_.min_init_speed_mps) {
+      x0.head<2>() = previous_.velocity;
+      x0[2] = use_gyro_model ? 0.0 : previous_.yaw_rate;
+    }
+
+    Eigen::Vector3d x = x0;
+    bool solved = false;
+    if (static_cast<int>(pre_.pixels.size()) < options_.min_pixels) {
+      frame.flags |= kNoReturns;
+      add_message(frame, "only " + std::to_string(pre_.pixels.size()) +
+                             " pixels above threshold: motion predicted, map not updated");
+    } else if (first || !has_map) {
+      frame.status = FrameStatus::kFirstFrame;
+      if (doppler && doppler->available()) {
+        const DopplerVelocity dv = estimate_doppler_velocity(*doppler, options_.doppler_velocity);
+        if (dv.ok) {
+          x.head<2>() = dv.velocity;
+          x[2] = 0;
+          OdometryProblem<Scalar, SmoothedScan<Scalar>> problem(
+              *h, objective_, nullptr, T_map_start_s, &*doppler, options_.doppler_weight,
+              options_.doppler_hessian_step_mps, /*fix_yaw_rate=*/true);
+          const SolverSummary summary = run_solver(problem, x);
+          frame.iterations += summary.iterations;
+          x = summary.x;
+          frame.objective = summary.value;
+        } else {
+          add_message(frame, "single-frame Doppler velocity: " + dv.reason);
+        }
+      }
+      solved = true;
+    } else {
+      OdometryProblem<Scalar, SmoothedScan<Scalar>> problem(
+          *h, objective_, &map_, T_map_start_s, doppler ? &*doppler : nullptr,
+          options_.doppler_weight, options_.doppler_hessian_step_mps);
+      objective_.clear_weights();
+      SolverSummary summary = run_solver(problem, x0);
+      frame.iterations += summary.iterations;
+      frame.solver_status = summary.status;
+      int inside = 0;
+      h->set_state(to_v(summary.x), static_cast<Scalar>(summary.x[2]));
+      objective_.value(*h, map_, T_map_start_s, &inside);
+      const double max_change = options_.max_acceleration_mps2 * period_s;
+      auto too_fast = [&](const Eigen::Vector3d& xs) {
+        return (xs.head<2>() - previous_.velocity).norm() > max_change;
+      };
+      if (inside < options_.min_pixels) {
+        frame.flags |= kNoReturns;
+        add_message(frame, "only " + std::to_string(inside) +
+                               " pixels fall on the smoothed scan: motion predicted");
+      } else if (summary.status == SolverStatus::kNumericalFailure) {
+        frame.flags |= kSolverFailure;
+        add_message(frame, "solver: numerical failure: motion predicted");
+      } else if (too_fast(summary.x)) {
+        // 4. degraded mode
+        frame.flags |= kAcceleration;
+        const Eigen::Vector3d first_solution = summary.x;
+        h->set_state(to_v(x0), static_cast<Scalar>(x0[2]));
+        objective_.set_degraded_weights(*h, map_, T_map_start_s, options_.degraded_power);
+        summary = run_solver(problem, x0);
+        objective_.clear_weights();
+        frame.iterations += summary.iterations;
+        frame.solver_status = summary.status;
+        if (summary.status != SolverStatus::kNumericalFailure && !too_fast(summary.x)) {
+          frame.status = FrameStatus::kDegraded;
+          x = summary.x;
+          solved = true;
+          add_message(frame, "speed change " + fmt(velocity_change(first_solution)) +
+                                 " m/s over one scan: re-solved with robust weights");
+        } else {
+          add_message(frame, "speed change " + fmt(velocity_change(summary.x)) +
+                                 " m/s over one scan even with robust weights: motion predicted");
+        }
+      } else {
+        x = summary.x;
+        solved = true;
+      }
+      frame.objective = summary.value;
+    }
+    if (!solved || (frame.flags & kNoReturns)) {
+      frame.status = FrameStatus::kFailed;
+      x.setZero();
+      if (!first) {
+        x.head<2>() = previous_.velocity;
+        x[2] = previous_.yaw_rate;
+      }
+    }
+    h->set_state(to_v(x), static_cast<Scalar>(use_gyro_model ? 0.0 : x[2]));
+    const auto t2 = Clock::now();
+
+    // 5. map update (not with a failed frame: its motion is a guess)
+    if (frame.status != FrameStatus::kFailed)
+      map_.insert(pre_, *h, T_map_start_s, sensor_.range_resolution, sensor_.range_offset);
+    const auto t3 = Clock::now();
+
+    // 6. gyro bias from stationary scans
+    frame.velocity = x.head<2>();
+    if (use_gyro_model) {
+      const double tau = 1e-6 * static_cast<double>(scan.time_us.back() - scan.time_us.front());
+      frame.yaw_rate = tau > 0 ? (signal->angle(scan.time_us.back()) -
+                                  signal->angle(scan.time_us.front())) / tau
+                               : 0.0;
+    } else {
+      frame.yaw_rate = x[2];
+    }
+    const double recent_speed = frame.failed() ? std::numeric_limits<double>::infinity()
+                                               : stationary_speed(frame.velocity);
+    if (use_gyro_model && !frame.failed())
+      bias_.add_scan(samples_in(*gyro, scan.time_us.front(), scan.time_us.back()), recent_speed);
+    frame.stationary = options_.zero_velocity_update &&
+                       recent_speed < options_.stationary_speed_mps &&
+                       frame.velocity.norm() < options_.stationary_speed_mps &&
+                       std::abs(frame.yaw_rate) < options_.zero_velocity_max_yaw_rate;
+    if (!first && std::abs(previous_.velocity.x()) > 0.1 && std::abs(frame.velocity.x()) > 0.1 &&
+        (previous_.velocity.x() > 0) != (frame.velocity.x() > 0)) {
+      frame.flags |= kReversal;
+      add_message(frame, "forward velocity changed sign (" + fmt(previous_.velocity.x()) + " -> " +
+                             fmt(frame.velocity.x()) + " m/s)");
+    }
+
+    // 7. poses at the report time
+    const SE2<double> T_start_report =
+        frame.stationary ? SE2<double>()
+                         : motion(frame.velocity, frame.yaw_rate,
+                                  use_gyro_model ? &*signal : nullptr, frame.start_us, frame.time_us);
+    const SE2<double> T_map_report = T_map_start * T_start_report;
+    if (first) T_map_first_report_ = T_map_report;
+    frame.T_first_curr = T_map_first_report_.inverse() * T_map_report;
+    frame.T_prev_curr = first ? SE2<double>() : previous_.T_map_report.inverse() * T_map_report;
+
+    // (A1) differences over two scans: blind to a velocity error alternating from scan to scan,
+    // which a one-scan difference would amplify.
+    if (frame.failed() || frame.has(kTimeGap)) history_.clear();
+    if (!frame.failed()) history_.push_back({frame.start_us, frame.velocity});
+    while (history_.size() > 3) history_.erase(history_.begin());
+    previous_.scan_duration_us = scan.time_us.back() - scan.time_us.front();
+    previous_.start_us = frame.start_us;
+    previous_.velocity = frame.velocity;
+    previous_.yaw_rate = frame.yaw_rate;
+    previous_.used_gyro = use_gyro_model;
+    previous_.stationary = frame.stationary;
+    previous_.T_map_start = T_map_start;
+    previous_.T_map_report = T_map_report;
+    ++frame_index_;
+
+    const auto t4 = Clock::now();
+    frame.timings.preprocess_ms = ms(t1 - t0);
+    frame.timings.solve_ms = ms(t2 - t1);
+    frame.timings.map_update_ms = ms(t3 - t2);
+    frame.timings.total_ms = ms(t4 - t0);
+    return frame;
+  }
+
+ private:
+  struct Previous {
+    std::int64_t start_us = 0;
+    Eigen::Vector2d velocity = Eigen::Vector2d::Zero();
+    std::int64_t scan_duration_us = 0;
+    double yaw_rate = 0;
+    bool used_gyro = false;
+    bool stationary = false;
+    SE2<double> T_map_start;
+    SE2<double> T_map_report;
+  };
+
+  static SmoothedScanOptions map_options(const SensorParameters& sensor,
+                                         const DirectRadarOdometryOptions& o) {
+    const bool ras3 = std::string(sensor.name) == RAS3::kName;
+    SmoothedScanOptions m;
+    m.resolution_m = o.map_resolution_m > 0 ? o.map_resolution_m : (ras3 ? 0.05 : 0.1);
+    m.radius_m = o.map_radius_m > 0 ? o.map_radius_m : (ras3 ? 80.0 : 150.0);
+    m.beta_ema = o.beta_ema;
+    m.recentre_distance_m = o.map_recentre_distance_m;
+    return m;
+  }
+
+  static GyroBiasEstimator::Options bias_options(const DirectRadarOdometryOptions& o) {
+    GyroBiasEstimator::Options b;
+    b.stationary_speed = o.stationary_speed_mps;
+    b.min_run = o.bias_min_run;
+    b.guard_scans = o.bias_guard_scans;
+    b.init_duration = o.bias_init_duration_s;
+    b.ema_alpha = o.bias_ema_alpha;
+    b.initial_bias = o.initial_gyro_bias;
+    return b;
+  }
+
+  DopplerOptions doppler_options_for_term() const {
+    DopplerOptions d = doppler_options_;
+    d.beta = options_.doppler_beta;
+    return d;
+  }
+
+  template <typename Problem>
+  SolverSummary run_solver(Problem& problem, const Eigen::Vector3d& x0) const {
+    return options_.solver == OdometrySolverKind::kNewton
+               ? solve_newton(problem, x0, options_.newton)
+               : solve_gradient_ascent(problem, x0, options_.gradient_ascent);
+  }
+
+  // The velocity that carries the previous scan start to `start_us` (step 2, (A1)).
+  Eigen::Vector2d predicted_velocity(std::int64_t start_us) const {
+    if (!options_.acceleration_compensation || history_.size() < 3) return previous_.velocity;
+    const HistoryEntry& newest = history_.back();
+    const HistoryEntry& oldest = history_.front();
+    const double dt = 1e-6 * static_cast<double>(newest.start_us - oldest.start_us);
+    if (!(dt > 0)) return previous_.velocity;
+    Eigen::Vector2d a = (newest.velocity - oldest.velocity) / dt;
+    if (a.norm() > options_.max_acceleration_mps2) a *= options_.max_acceleration_mps2 / a.norm();
+    const double lead = 0.5e-6 * static_cast<double>(start_us - previous_.start_us) -
+                        0.375e-6 * static_cast<double>(previous_.scan_duration_us);
+    return previous_.velocity + lead * a;
+  }
+
+  // T(x; t_a -> t_b): (G4) with the gyro signal, (G5) without.
+  static SE2<double> motion(const Eigen::Vector2d& v, double w, const GyroSignal* signal,
+                            std::int64_t t_a, std::int64_t t_b) {
+    if (t_b <= t_a) return t_b == t_a ? SE2<double>() : motion(v, w, signal, t_b, t_a).inverse();
+    if (signal && t_a >= signal->begin_us() && t_b <= signal->end_us())
+      return relative_pose_with_gyro<double>(*signal, t_a, t_b, v);
+    return relative_pose_without_gyro<double>(v, w, t_a, t_b);
+  }
+
+  template <typename ImageScalar>
+  const ScanImage<Scalar>& cast_scan(const ScanImage<ImageScalar>& scan) {
+    if constexpr (std::is_same_v<ImageScalar, Scalar>) {
+      return scan;
+    } else {
+      converted_ = scan.template cast<Scalar>();
+      return converted_;
+    }
+  }
+
+  static std::vector<GyroSample> samples_in(const std::vector<GyroSample>& all, std::int64_t a,
+                                            std::int64_t b) {
+    auto lo = std::lower_bound(all.begin(), all.end(), a,
+                               [](const GyroSample& s, std::int64_t t) { return s.time_us < t; });
+    auto hi = std::upper_bound(lo, all.end(), b,
+                               [](std::int64_t t, const GyroSample& s) { return t < s.time_us; });
+    return std::vector<GyroSample>(lo, hi);
+  }
+
+  // |mean of the last bias_min_run velocities| (step 6).
+  double stationary_speed(const Eigen::Vector2d& v) {
+    recent_velocity_.push_back(v);
+    const std::size_t window = static_cast<std::size_t>(std::max(1, options_.bias_min_run));
+    while (recent_velocity_.size() > window) recent_velocity_.erase(recent_velocity_.begin());
+    Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+    for (const auto& r : recent_velocity_) mean += r;
+    return (mean / static_cast<double>(recent_velocity_.size())).norm();
+  }
+
+  static Vector2 to_v(const Eigen::Vector3d& x) {
+    return Vector2(static_cast<Scalar>(x[0]), static_cast<Scalar>(x[1]));
+  }
+  double velocity_change(const Eigen::Vector3d& x) const {
+    return (x.head<2>() - previous_.velocity).norm();
+  }
+  static double ms(std::chrono::steady_clock::duration d) {
+    return std::chrono::duration<double, std::milli>(d).count();
+  }
+  static std::string fmt(double value) {
+    char buffer[32];
+    std::snprintf(buffer, sizeof buffer, "%.3f", value);
+    return buffer;
+  }
+  static void add_message(OdometryFrame& frame, const std::string& text) {
+    frame.message += (frame.message.empty() ? "" : "; ") + text;
+  }
+
+  SensorParameters sensor_;
+  DirectRadarOdometryOptions options_;
+  PreprocessOptions preprocess_options_;
+  DopplerOptions doppler_options_;
+  SmoothedScan<Scalar> map_;
+  GyroBiasEstimator bias_;
+  ScanImage<Scalar> converted_;  // the scan in Scalar when it comes in another type
+  PreprocessedScan<Scalar> pre_;
+  CorrelationObjective<Scalar> objective_;
+  Previous previous_;
+  std::vector<Eigen::Vector2d> recent_velocity_;  // step 6
+  struct HistoryEntry {
+    std::int64_t start_us;
+    Eigen::Vector2d velocity;
+  };
+  std::vector<HistoryEntry> history_;  // the last three solved scans, for (A1)
+  SE2<double> T_map_first_report_;
+  int frame_index_ = 0;
+};
+
+}  // namespace drtr
