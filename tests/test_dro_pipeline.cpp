@@ -16,6 +16,9 @@
 #include <vector>
 
 #include "drtr/eval/odometry_drift.hpp"
+#include "drtr/io/colossus_decoder.hpp"
+#include "drtr/io/colossus_encoder.hpp"
+#include "drtr/io/scan_assembler.hpp"
 #include "drtr/io/odometry_file.hpp"
 #include "drtr/odometry/direct_radar_odometry.hpp"
 #include "drtr/sim/drive.hpp"
@@ -247,6 +250,48 @@ TEST(DroPipeline, ReversalIsReportedAndTracked) {
   EXPECT_EQ(failed, 0);
   EXPECT_LT(frames.back().velocity.x(), -3.5);
   EXPECT_LT(worst, 0.3);
+}
+
+// Scans that travel through a Colossus TCP stream (encoded, decoded, assembled at the encoder
+// wrap) give exactly the odometry of the scans themselves.
+TEST(DroPipeline, ScansFromAColossusStreamGiveTheSameOdometry) {
+  sim::OpenLoopDrive drive(drive_options(sim::WorldKind::kStructured, sensor_parameters<RAS6>(), 9.0));
+  std::vector<ScanImagef> direct;
+  std::vector<std::uint8_t> stream;
+  ColossusScanEncodeOptions enc;
+  for (int k = 24; k < 32; ++k) {
+    direct.push_back(drive.scan(k));
+    // Row 0 of a simulated RAS6 scan is a down-chirp: an odd sweep counter (even = up).
+    const auto bytes = encode_scan_stream(direct.back(), static_cast<std::uint16_t>(1 + 400 * k), 8, enc);
+    stream.insert(stream.end(), bytes.begin(), bytes.end());
+    enc.include_configuration = false;
+  }
+  ColossusStreamDecoder decoder;
+  decoder.feed(stream);
+  decoder.finish();
+  std::optional<ScanAssembler> assembler;
+  std::vector<ScanImagef> decoded;
+  while (auto m = decoder.next()) {
+    if (m->type == ColossusMessageType::kConfiguration) {
+      assembler.emplace(parse_colossus_configuration(*m));
+    } else if (is_colossus_fft_type(m->type)) {
+      ASSERT_TRUE(assembler.has_value());
+      if (auto a = assembler->add(parse_colossus_fft(*m))) decoded.push_back(std::move(a->scan));
+    }
+  }
+  if (auto a = assembler->flush()) decoded.push_back(std::move(a->scan));
+  ASSERT_EQ(decoded.size(), direct.size());
+  const std::vector<GyroSample> gyro = drive.gyro();
+  DirectRadarOdometry<float> from_stream(decoded.front().sensor), from_scans(direct.front().sensor);
+  for (std::size_t i = 0; i < direct.size(); ++i) {
+    const OdometryFrame a = from_stream.process(decoded[i], &gyro);
+    const OdometryFrame b = from_scans.process(direct[i], &gyro);
+    EXPECT_EQ(a.time_us, b.time_us);
+    EXPECT_EQ(a.T_first_curr.translation(), b.T_first_curr.translation()) << i;
+    EXPECT_EQ(a.velocity, b.velocity) << i;
+    EXPECT_NE(a.status, FrameStatus::kFailed);
+  }
+  EXPECT_GT(from_stream.frames(), 0);
 }
 
 TEST(DroPipeline, RejectsAScanOfAnotherSensor) {

@@ -17,6 +17,10 @@
 #include "drtr/io/colossus_encoder.hpp"
 #include "drtr/io/scan_assembler.hpp"
 #include "drtr/io/sequence_writer.hpp"
+#include "drtr/io/odometry_file.hpp"
+#include "drtr/io/ground_truth.hpp"
+
+#include "drtr/eval/odometry_drift.hpp"
 
 #include "drtr/sim/random.hpp"
 #include "drtr/sim/world.hpp"
@@ -34,3 +38,9 @@
 #include "drtr/odometry/gyro_bias.hpp"
 #include "drtr/odometry/undistortion.hpp"
 #include "drtr/odometry/preprocessing.hpp"
+#include "drtr/odometry/smoothed_scan.hpp"
+#include "drtr/odometry/doppler_term.hpp"
+#include "drtr/odometry/correlation_objective.hpp"
+#include "drtr/odometry/odometry_problem.hpp"
+#include "drtr/odometry/odometry_solver.hpp"
+#include "drtr/odometry/direct_radar_odometry.hpp"
