@@ -69,7 +69,10 @@ BENCHMARK(BM_SmoothedScanInsert_RAS6)->Unit(benchmark::kMillisecond);
 // is not timed. The reported time is per frame; the counters split it into the stages of
 // OdometryFrame::timings [ms].
 void dro_frames(benchmark::State& state, const drtr::SensorParameters& sensor, int first,
-                int frames) {
+                int frames, bool use_gyro = true,
+                drtr::OdometrySolverKind solver = drtr::OdometrySolverKind::kNewton) {
+  drtr::DirectRadarOdometryOptions options;
+  options.solver = solver;
   drtr::sim::DriveOptions o;
   o.sensor = sensor;
   o.speed = drtr::sim::default_speed_for(sensor);
@@ -81,11 +84,12 @@ void dro_frames(benchmark::State& state, const drtr::SensorParameters& sensor, i
   long timed = 0;
   for (auto _ : state) {
     state.PauseTiming();
-    drtr::DirectRadarOdometry<float> dro(sensor);
-    dro.process(scans.front(), &gyro);
+    drtr::DirectRadarOdometry<float> dro(sensor, options);
+    const std::vector<drtr::GyroSample>* g = use_gyro ? &gyro : nullptr;
+    dro.process(scans.front(), g);
     state.ResumeTiming();
     for (std::size_t i = 1; i < scans.size(); ++i) {
-      const drtr::OdometryFrame f = dro.process(scans[i], &gyro);
+      const drtr::OdometryFrame f = dro.process(scans[i], g);
       pre += f.timings.preprocess_ms;
       solve += f.timings.solve_ms;
       map += f.timings.map_update_ms;
@@ -105,6 +109,24 @@ void BM_DroFrame_RAS6(benchmark::State& state) {
   dro_frames(state, drtr::sensor_parameters<drtr::RAS6>(), 60, 13);
 }
 BENCHMARK(BM_DroFrame_RAS6)->Unit(benchmark::kMillisecond)->Iterations(3);
+
+// The same frames with the reference solver (normalised gradient ascent), and without gyro.
+void BM_DroFrame_RAS6_Reference(benchmark::State& state) {
+  dro_frames(state, drtr::sensor_parameters<drtr::RAS6>(), 60, 13, true,
+             drtr::OdometrySolverKind::kGradientAscent);
+}
+BENCHMARK(BM_DroFrame_RAS6_Reference)->Unit(benchmark::kMillisecond)->Iterations(3);
+
+void BM_DroFrame_RAS6_NoGyro(benchmark::State& state) {
+  dro_frames(state, drtr::sensor_parameters<drtr::RAS6>(), 60, 13, false);
+}
+BENCHMARK(BM_DroFrame_RAS6_NoGyro)->Unit(benchmark::kMillisecond)->Iterations(3);
+
+void BM_DroFrame_RAS6_NoGyro_Reference(benchmark::State& state) {
+  dro_frames(state, drtr::sensor_parameters<drtr::RAS6>(), 60, 13, false,
+             drtr::OdometrySolverKind::kGradientAscent);
+}
+BENCHMARK(BM_DroFrame_RAS6_NoGyro_Reference)->Unit(benchmark::kMillisecond)->Iterations(3);
 
 void BM_DroFrame_RAS3(benchmark::State& state) {
   dro_frames(state, drtr::sensor_parameters<drtr::RAS3>(), 60, 13);

@@ -6,5 +6,7 @@ add_executable(drtr
   drtr/main.cpp
   drtr/cmd_info.cpp
   drtr/cmd_convert.cpp
-  drtr/cmd_simulate.cpp)
+  drtr/cmd_simulate.cpp
+  drtr/cmd_doppler.cpp
+  drtr/cmd_odometry.cpp)
 target_link_libraries(drtr PRIVATE drtr::drtr drtr_project_options CLI11::CLI11 PkgConfig::CAIRO)

@@ -19,7 +19,12 @@ set(DRTR_ALL_TEST_SOURCES
   test_sim_world.cpp
   test_sim_radar.cpp
   test_odometry_blocks.cpp
-  test_preprocessing.cpp)
+  test_preprocessing.cpp
+  test_smoothed_scan.cpp
+  test_doppler_term.cpp
+  test_eval.cpp
+  test_dro.cpp
+  test_dro_pipeline.cpp)
 if(DRTR_BUILD_EXAMPLES)
   list(APPEND DRTR_ALL_TEST_SOURCES test_cli.cpp test_sim_sequence.cpp)  # run the drtr program
 endif()

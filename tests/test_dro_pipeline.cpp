@@ -252,6 +252,30 @@ TEST(DroPipeline, ReversalIsReportedAndTracked) {
   EXPECT_LT(worst, 0.3);
 }
 
+// The degraded mode: with an acceleration limit below the drive's (1 m/s^2), every accelerating
+// frame's speed change looks implausible; it is re-solved with the robust weights (C4) and, still
+// too fast, fails: flagged with its reason and carried at constant velocity, never accepted.
+TEST(DroPipeline, ImplausibleSpeedChangesAreFlaggedAndNotAccepted) {
+  sim::OpenLoopDrive drive(drive_options(sim::WorldKind::kStructured, sensor_parameters<RAS6>(), 7.0));
+  DirectRadarOdometryOptions options;
+  options.max_acceleration_mps2 = 0.4;  // 0.1 m/s per scan
+  const DroRun run = run_drive(drive, 16, true, options, nullptr, nullptr, 12);
+  int flagged = 0;
+  for (std::size_t i = 1; i < run.frames.size(); ++i) {
+    const OdometryFrame& f = run.frames[i];
+    if (!f.has(kAcceleration)) continue;
+    ++flagged;
+    EXPECT_NE(f.message.find("robust weights"), std::string::npos) << f.message;
+    if (f.failed()) {
+      EXPECT_EQ(f.velocity, run.frames[i - 1].velocity) << i;  // the prediction is kept
+    } else {
+      EXPECT_EQ(f.status, FrameStatus::kDegraded);
+      EXPECT_LE((f.velocity - run.frames[i - 1].velocity).norm(), 0.1 + 1e-9);
+    }
+  }
+  EXPECT_GE(flagged, 5);
+}
+
 // Scans that travel through a Colossus TCP stream (encoded, decoded, assembled at the encoder
 // wrap) give exactly the odometry of the scans themselves.
 TEST(DroPipeline, ScansFromAColossusStreamGiveTheSameOdometry) {

@@ -13,5 +13,7 @@ struct Context {
 void add_info_command(CLI::App& app, Context& context);
 void add_convert_command(CLI::App& app, Context& context);
 void add_simulate_command(CLI::App& app, Context& context);
+void add_doppler_command(CLI::App& app, Context& context);
+void add_odometry_command(CLI::App& app, Context& context);
 
 }  // namespace drtr::cli

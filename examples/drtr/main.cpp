@@ -13,6 +13,8 @@ int main(int argc, char** argv) {
   drtr::cli::add_info_command(app, context);
   drtr::cli::add_convert_command(app, context);
   drtr::cli::add_simulate_command(app, context);
+  drtr::cli::add_doppler_command(app, context);
+  drtr::cli::add_odometry_command(app, context);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

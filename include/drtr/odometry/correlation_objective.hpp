@@ -185,6 +185,8 @@ class CorrelationObjective {
       const auto& row = h.row(n);
       const Vector2 e = R * row.direction;
       const Vector2 o = T_map_scan * row.offset;
+      // Per-pixel sums stay in the map frame (g = grad Mbar, H = hess Mbar); the rotation
+      // R^T (.) R into the scan-start frame is applied once per row.
       Scalar row_value = 0;
       Vector2 s0 = Vector2::Zero(), s1 = Vector2::Zero();
       Matrix2 q0 = Matrix2::Zero(), q1 = Matrix2::Zero(), q2 = Matrix2::Zero();
@@ -192,12 +194,12 @@ class CorrelationObjective {
         const Scalar r = range_[i];
         const Vector2 q = r * e + o;
         Scalar m = 0;
-        Vector2 grad_map;
+        Vector2 g;
         Matrix2 hess_map;
         if constexpr (kSmooth) {
-          if (!map.sample_smooth(q, m, grad_map, hess_map)) continue;
+          if (!map.sample_smooth(q, m, g, hess_map)) continue;
         } else {
-          if (!map.sample(q, m, &grad_map)) continue;
+          if (!map.sample(q, m, &g)) continue;
         }
         ++out.pixels_inside;
         const Scalar I = value_[i];
@@ -205,18 +207,24 @@ class CorrelationObjective {
         const Scalar c = m * I;
         row_value += w * c * c * c;
         const Scalar a = Scalar(3) * w * c * c * I;  // (C2)
-        const Vector2 g = Rt * grad_map;             // d Mbar / d h
         s0 += a * g;
         if (with_w) s1 += (a * r) * g;
         if constexpr (kSmooth) {
           const Scalar b = Scalar(6) * w * c * I * I;  // (C3)
-          const Matrix2 qk = b * (g * g.transpose()) + a * (Rt * hess_map * R);
+          const Matrix2 qk = b * (g * g.transpose()) + a * hess_map;
           q0 += qk;
           if (with_w) {
             q1 += r * qk;
             q2 += (r * r) * qk;
           }
         }
+      }
+      s0 = Rt * s0;
+      s1 = Rt * s1;
+      if constexpr (kSmooth) {
+        q0 = Rt * q0 * R;
+        q1 = Rt * q1 * R;
+        q2 = Rt * q2 * R;
       }
       out.value += static_cast<double>(row_value);
       const Eigen::Matrix2d A = row.dh_dv.template cast<double>();

@@ -9,8 +9,8 @@
 //   (O2) u_n = d_n^T v                 with a gyro (v_n = v),
 //        u_n = e_n^T v, e_n = R(w tau_n) d_n   without (v_n = R(w tau_n)^T v),
 //   (O3) du_n/dv = d_n (gyro) or e_n;  du_n/dw = tau_n (e_n^perp)^T v  (without gyro).
-// The Newton model of J_D uses the per-row second derivative d2J_D/du_n^2 by central differences
-// of the exact per-row derivative (step doppler_hessian_step [m/s]):
+// The Newton model of J_D uses the per-row second derivative d2J_D/du_n^2 by a forward difference
+// of the exact per-row derivative (step doppler_hessian_step [m/s]; one extra evaluation):
 //   (O4) H_D = sum_n (d2J_D/du_n^2) (du_n/dx)(du_n/dx)^T.
 // The state x = (v_x, v_y[, w]); set_state() of the Undistortion is called for every evaluation.
 #pragma once
@@ -50,8 +50,8 @@ class OdometryProblem {
     const std::size_t n = static_cast<std::size_t>(h_.azimuths());
     u_.resize(n);
     du_.resize(n);
+    u_plus_.resize(n);
     du_plus_.resize(n);
-    du_minus_.resize(n);
   }
 
   /// 2 with a gyro or a fixed yaw rate (the first scan: J_D alone does not constrain it), else 3.
@@ -94,11 +94,8 @@ class OdometryProblem {
     if (!doppler_) return out;
     out.value += lambda_ * static_cast<double>(doppler_->evaluate(u_.data(), du_.data()));
     if (smooth) {
-      for (std::size_t n = 0; n < u_.size(); ++n) u_[n] += static_cast<Scalar>(du_step_);
-      doppler_->evaluate(u_.data(), du_plus_.data());
-      for (std::size_t n = 0; n < u_.size(); ++n) u_[n] -= static_cast<Scalar>(2 * du_step_);
-      doppler_->evaluate(u_.data(), du_minus_.data());
-      for (std::size_t n = 0; n < u_.size(); ++n) u_[n] += static_cast<Scalar>(du_step_);
+      for (std::size_t n = 0; n < u_.size(); ++n) u_plus_[n] = u_[n] + static_cast<Scalar>(du_step_);
+      doppler_->evaluate(u_plus_.data(), du_plus_.data());
     }
     const Eigen::Vector2d v = h_.velocity().template cast<double>();
     for (std::size_t n = 0; n < u_.size(); ++n) {
@@ -109,8 +106,7 @@ class OdometryProblem {
         du_dx[2] = static_cast<double>(h_.azimuth_constants()[n].tau) * Eigen::Vector2d(-e[1], e[0]).dot(v);
       out.gradient += (lambda_ * static_cast<double>(du_[n])) * du_dx;
       if (smooth) {
-        const double second =
-            static_cast<double>(du_plus_[n] - du_minus_[n]) / (2.0 * du_step_);  // (O4)
+        const double second = static_cast<double>(du_plus_[n] - du_[n]) / du_step_;  // (O4)
         out.hessian += (lambda_ * second) * (du_dx * du_dx.transpose());
       }
     }
@@ -125,7 +121,7 @@ class OdometryProblem {
   double lambda_;
   double du_step_;
   bool fix_yaw_rate_;
-  std::vector<Scalar> u_, du_, du_plus_, du_minus_;
+  std::vector<Scalar> u_, du_, u_plus_, du_plus_;
 };
 
 }  // namespace drtr

@@ -218,21 +218,16 @@ SolverSummary solve_newton(Problem& problem, const Eigen::Vector3d& x0,
       const double excess = delta.cwiseAbs().cwiseQuotient(options.max_step).maxCoeff();
       if (excess > 1) delta /= excess;
       const Eigen::Vector3d x = s.x + delta;
-      const double value = problem.value(x);
-      ++s.evaluations;
-      if (!std::isfinite(value)) {
-        numerical_failure = true;
-        break;
-      }
-      if (value < model.value) {  // (N2)
-        mu = std::max(4 * mu, 1e-3);
-        continue;
-      }
+      // One pass gives the trial's value and its model for the next step.
       const ObjectiveDerivatives next = problem.smooth_model(x);
       ++s.evaluations;
       if (!detail::finite(next, dim)) {
         numerical_failure = true;
         break;
+      }
+      if (next.value < model.value) {  // (N2)
+        mu = std::max(4 * mu, 1e-3);
+        continue;
       }
       const double gain = detail::relative_increase(model.value, next.value);
       s.x = x;

@@ -1,0 +1,842 @@
+// drtr/odometry/smoothed_scan.hpp: DRO's smoothed scan (local map) M and its blurred, sampled copy
+// Mbar (ALGORITHMS.md section 2, "Smoothed scan (local map) M").
+//
+// M is a square Cartesian image, resolution res [m/px], 2 half + 1 pixels a side (half =
+// ceil(radius / res)), pixel (i, j) at the point window_centre + (-(i - half) res, (j - half) res)
+// (x forward, y right, the grid of core/cartesian_grid.hpp). Per scan k:
+//   (S1) M_k = (1 - beta_ema) M_{k-1} + beta_ema I_k,      M_1 = I_1,
+// with I_k the preprocessed scan converted to Cartesian (S3)-(S4), and the solver samples
+//   (S5) Mbar = kappa (G * M),  G = [1 2 1]^T [1 2 1] / 16 (the 3x3 binomial Gaussian, sigma about
+//        0.85 px, zero padding at the window edge), kappa = max M / max (G * M),
+// "rescaled to the same maximum". Both maxima are taken over the region refreshed by the insert:
+// the 4 x 4 pixel tiles in which the scan changed M, and their 8 neighbour tiles (which hold every
+// pixel whose 3 x 3 neighbourhood changed); Mbar is recomputed there, and pixels outside keep the
+// kappa of the insert that last refreshed them. The new scan normally holds the map's strongest
+// returns, so this differs from the global maxima only by a slowly varying factor near 1.
+//
+// FIXED MAP FRAME. The reference re-expresses the old map in every new scan-start frame ("move the
+// old map by the predicted motion"). Here M lives in one fixed map frame (the frame of the caller's
+// poses T_map_scan): the new scan is placed into the map at T_map_scan instead, which is the same
+// geometry without re-interpolating (and so re-blurring) the whole old map every scan. The stored
+// window follows the radar by whole-pixel shifts (exact copies, no interpolation): when the latest
+// scan origin is farther than recentre_distance_m from the window centre, the window is recentred
+// on the lattice pixel nearest to that origin; content leaving the window is dropped and newly
+// exposed pixels are 0. The lattice is fixed by the first insert (centre at the nearest multiple
+// of res to the first origin), so recentring never moves content off it.
+//
+//   (S2) lazy decay: M = s U, Mbar = s Ubar with one global scale s. An insert sets
+//        s_k = (1 - beta_ema) s_{k-1} and U += (beta_ema / s_k) I_k, which is (S1) for every pixel
+//        while touching only the pixels where I_k != 0. The first insert (and every insert with
+//        beta_ema = 1) clears the content and sets s = 1, U = I. When s falls below 1e-12 the
+//        content is multiplied by s (values under 1e-30 flushed to 0) and s reset to 1.
+//
+// Cartesian conversion of scan I (rows n = 0..N-1, bins m, pixel (n, m) at h = r_m e_n + o_n in
+// the scan-start frame S, (U2) of undistortion.hpp; S at T_map_scan in the map):
+//   (S3) a map pixel p goes to q = T_map_scan^-1 p. Between rows n and n+1 (row N-1 is followed
+//        by row 0: the scan wraps across 2 pi) e and o are interpolated linearly,
+//        e(f) = (1-f) e_n + f e_{n+1}, o(f) = (1-f) o_n + f o_{n+1}, f in [0, 1), so the points of
+//        that row cell are exactly (1-f) h(n, r) + f h(n+1, r) = r e(f) + o(f). q lies in cell n
+//        when c(n) = e_n x (q - o_n) >= 0 > c(n+1) (x: the 2-D cross product; c decreases through
+//        0 where the beam sweeps past q, and increases through 0 on the opposite ray). The cell is
+//        found by walking from a guess (a 4096-entry table angle -> row built from the rows' e_n
+//        angles, or the previous pixel's cell); f is the root in [0, 1) of the quadratic
+//        e(f) x (q - o(f)) = 0, and r = e(f)^T (q - o(f)) / |e(f)|^2, the fractional bin
+//        col = (r - range_offset) / range_resolution - 0.5. No atan2 approximation enters the
+//        result: the table only seeds the walk. Where the beams cover a direction twice (a yaw
+//        rate > 0 sweeps them over more than 2 pi) the walk keeps the first cell it reaches (from
+//        the table's guess: the earlier rows).
+//   (S4) I_cart(p) = (1-f) ((1-g) I(n, m0) + g I(n, m0+1)) + f ((1-g) I(n+1, m0) + g I(n+1, m0+1))
+//        with m0 = floor(col), g = col - m0 (the last cell of the window when col = last_bin);
+//        0 when col is outside [first_bin, last_bin] or r > max_range_m.
+//
+// Sampling (the solver's hot path; inline, no allocation, no throw):
+//   (S6) sample: Mbar bilinear at p and the exact derivative of that bilinear interpolant [1/m].
+//   (S7) sample_smooth: gradient = bilinear interpolation of the central-difference images
+//        Gi = (Mbar(i+1, j) - Mbar(i-1, j)) / 2, Gj = (Mbar(i, j+1) - Mbar(i, j-1)) / 2 (Mbar = 0
+//        outside the window), converted to x, y [1/m]; Hessian = the derivative of that
+//        interpolant, symmetrised [1/m^2]. Both are computed from Mbar's 4 x 4 neighbourhood on the
+//        fly, so no gradient images are stored.
+// Outside the window (fractional pixel outside [0, 2 half]^2) value, gradient and Hessian are 0
+// and the samplers return false.
+//
+// Skipping empty space:
+//   (S8) skipping: a cell's points lie in the convex hull of its four corners h(n, ra), h(n, rb),
+//        h(n+1, ra), h(n+1, rb), so a map pixel can be non-zero only if it lies in the bounding box
+//        of such a hull for a (row cell, 8-bin block) with a non-zero corner pixel. Only the 4 x 4
+//        pixel tiles those boxes touch are converted; every other pixel of I_cart is exactly 0 and,
+//        by (S2), costs nothing. The result is identical to converting every pixel.
+//
+// Cost. Memory: two (2 half + 3)^2 images of Scalar (M and Mbar with a one-pixel zero border),
+// 72 MB in float at the defaults. insert: O(N x window bins) to find the occupied polar blocks, the
+// conversion of the occupied tiles, a blur and rescale pass over the changed tiles; a
+// recentring copies the window once. Buffers are reused: no allocation after the first insert of a
+// given scan size. On the real RAS6 frame (0.1 m/px, 150 m) an insert takes about 6 ms on one core
+// (bench_odometry BM_SmoothedScanInsert_RAS6); sample about 5 ns, sample_smooth about 11 ns.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "drtr/core/cartesian_grid.hpp"
+#include "drtr/core/error.hpp"
+#include "drtr/core/scan_image.hpp"
+#include "drtr/core/se2.hpp"
+#include "drtr/odometry/preprocessing.hpp"
+#include "drtr/odometry/undistortion.hpp"
+
+namespace drtr {
+
+/// Options of SmoothedScan. Defaults: the RAS6 on-road values of ALGORITHMS.md section 2.
+struct SmoothedScanOptions {
+  /// [m/px] pixel size of M, > 0. Default 0.1.
+  double resolution_m = 0.1;
+  /// [m] half-side of the stored square window, > 0 (at most 10000 pixels). Default 150.
+  double radius_m = 150.0;
+  /// (0, 1], weight of the new scan in (S1). Default 0.25 (DRT&R; the odometry code alone: 0.1).
+  double beta_ema = 0.25;
+  /// [m] >= 0 and < radius_m: the window is recentred when the scan origin is farther than this
+  /// from its centre. Default 20.
+  double recentre_distance_m = 20.0;
+};
+
+namespace detail {
+
+/// The per-scan part of (S3)-(S4) and (S8): converts one preprocessed scan, placed at T_map_scan,
+/// to map pixels of a window. Kept in a reusable object so an insert allocates nothing; public for
+/// tests (SmoothedScan uses it; value() is the unskipped per-pixel reference).
+template <typename Scalar>
+class ScanToWindow {
+ public:
+  static constexpr int kTableSize = 4096;
+
+  /// Validates the inputs (Error) and builds the per-row arrays and the guess table.
+  /// centre_x/centre_y [m]: map point of window pixel (half, half); res [m/px].
+  void prepare(const PreprocessedScan<Scalar>& scan, const Undistortion<Scalar>& h,
+               const SE2<Scalar>& T_map_scan, double range_resolution_m, double range_offset_m,
+               Scalar centre_x, Scalar centre_y, Scalar res, int half) {
+    const int rows = scan.azimuths();
+    const int bins = scan.bins();
+    ensure(rows > 0 && bins > 0, ErrorCode::kInvalidArgument,
+           "smoothed scan: the preprocessed scan is empty (" + std::to_string(rows) + " x " +
+               std::to_string(bins) + ")");
+    ensure(h.azimuths() == rows, ErrorCode::kInconsistent,
+           "smoothed scan: the undistortion has " + std::to_string(h.azimuths()) +
+               " azimuths, the scan " + std::to_string(rows));
+    ensure(rows >= 2, ErrorCode::kInvalidArgument,
+           "smoothed scan: a scan needs at least 2 azimuths to interpolate between");
+    ensure(scan.first_bin >= 0 && scan.first_bin <= scan.last_bin && scan.last_bin < bins,
+           ErrorCode::kInconsistent,
+           "smoothed scan: the scan's range window [" + std::to_string(scan.first_bin) + ", " +
+               std::to_string(scan.last_bin) + "] is not inside its " + std::to_string(bins) +
+               " bins");
+    ensure(std::isfinite(scan.max_range_m) && scan.max_range_m > 0, ErrorCode::kInconsistent,
+           "smoothed scan: the scan's max_range_m must be finite and > 0");
+    ensure(std::isfinite(range_resolution_m) && range_resolution_m > 0,
+           ErrorCode::kInvalidArgument,
+           "smoothed scan: range_resolution_m must be finite and > 0 (got " +
+               std::to_string(range_resolution_m) + ")");
+    ensure(std::isfinite(range_offset_m), ErrorCode::kInvalidArgument,
+           "smoothed scan: range_offset_m must be finite");
+    ensure(T_map_scan.unit_complex().allFinite() && T_map_scan.translation().allFinite(),
+           ErrorCode::kInvalidArgument, "smoothed scan: T_map_scan is not finite");
+
+    rows_ = rows;
+    stride_ = bins;
+    image_ = scan.image.data();
+    first_ = scan.first_bin;
+    last_ = scan.last_bin;
+    last_cell_ = std::max(first_, last_ - 1);
+    max_range_ = static_cast<Scalar>(scan.max_range_m);
+    inv_range_res_ = static_cast<Scalar>(1.0 / range_resolution_m);
+    col_offset_ = static_cast<Scalar>(-range_offset_m / range_resolution_m - 0.5);
+    range_res_ = range_resolution_m;
+    range_offset_ = range_offset_m;
+
+    // Row arrays with row 0 repeated at index N: cell N-1 is the wrap cell (S3).
+    ex_.resize(static_cast<std::size_t>(rows) + 1);
+    ey_.resize(ex_.size());
+    ox_.resize(ex_.size());
+    oy_.resize(ex_.size());
+    bool finite = true;
+    for (int n = 0; n <= rows; ++n) {
+      const UndistortionRow<Scalar>& row = h.row(n == rows ? 0 : n);
+      ex_[n] = row.direction[0];
+      ey_[n] = row.direction[1];
+      ox_[n] = row.offset[0];
+      oy_[n] = row.offset[1];
+      finite = finite && row.direction.allFinite() && row.offset.allFinite();
+    }
+    ensure(finite, ErrorCode::kNumerical, "smoothed scan: the undistortion rows are not finite");
+
+    // Guess table: table_[k] = the last row whose unwrapped e_n angle is <= phi_0 + 2 pi k / K.
+    const double two_pi = 2.0 * M_PI;
+    table_.resize(kTableSize);
+    phi0_ = std::atan2(static_cast<double>(ey_[0]), static_cast<double>(ex_[0]));
+    double phi_prev = phi0_;
+    int k = 0;
+    for (int n = 1; n <= rows && k < kTableSize; ++n) {
+      double phi = std::atan2(static_cast<double>(ey_[n]), static_cast<double>(ex_[n]));
+      phi += two_pi * std::round((phi_prev - phi) / two_pi);  // continuous with the previous row
+      if (n == rows) phi = phi0_ + two_pi;  // row 0 one revolution on
+      phi_prev = phi;
+      while (k < kTableSize && phi0_ + two_pi * k / kTableSize < phi) table_[k++] = n - 1;
+    }
+    for (; k < kTableSize; ++k) table_[k] = rows - 1;
+    table_scale_ = kTableSize / two_pi;
+
+    // q = R^T (p - t) with p = centre + (-(i - half) res, (j - half) res).
+    cos_ = T_map_scan.unit_complex()[0];
+    sin_ = T_map_scan.unit_complex()[1];
+    tx_ = T_map_scan.translation()[0];
+    ty_ = T_map_scan.translation()[1];
+    dx0_ = centre_x - T_map_scan.translation()[0];
+    dy0_ = centre_y - T_map_scan.translation()[1];
+    res_ = res;
+    half_ = half;
+  }
+
+  /// [m] scan-frame point q of window pixel (i, j), (S3).
+  void scan_point(int i, int j, Scalar& qx, Scalar& qy) const {
+    const Scalar dx = dx0_ - Scalar(i - half_) * res_;
+    const Scalar dy = dy0_ + Scalar(j - half_) * res_;
+    qx = cos_ * dx + sin_ * dy;
+    qy = cos_ * dy - sin_ * dx;
+  }
+
+  /// The guess row of (S3) for scan-frame point q.
+  int guess(Scalar qx, Scalar qy) const {
+    double a = std::atan2(static_cast<double>(qy), static_cast<double>(qx)) - phi0_;
+    a -= 2.0 * M_PI * std::floor(a / (2.0 * M_PI));
+    int k = static_cast<int>(a * table_scale_);
+    k = std::min(std::max(k, 0), kTableSize - 1);
+    return table_[k];
+  }
+
+  /// I_cart at scan-frame point q, (S3)-(S4). n: in, the row cell to start the walk from
+  /// (0 <= n < N); out, the cell found (unchanged on failure).
+  Scalar value_at(Scalar qx, Scalar qy, int& n_io) const {
+    const Scalar* ex = ex_.data();
+    const Scalar* ey = ey_.data();
+    const Scalar* ox = ox_.data();
+    const Scalar* oy = oy_.data();
+    auto cross = [&](int k) { return ex[k] * (qy - oy[k]) - ey[k] * (qx - ox[k]); };
+    int n = n_io;
+    Scalar c0 = cross(n);
+    Scalar c1 = cross(n + 1);
+    int steps = 0;
+    while (!(c0 >= Scalar(0) && c1 < Scalar(0))) {
+      if (++steps > rows_) return Scalar(0);  // no crossing (q at the sensor, or NaN)
+      if (c0 < Scalar(0)) {
+        n = n == 0 ? rows_ - 1 : n - 1;
+        c1 = c0;  // index N repeats row 0
+        c0 = cross(n);
+      } else {
+        n = n + 1 == rows_ ? 0 : n + 1;
+        c0 = c1;
+        c1 = cross(n + 1);
+      }
+    }
+    n_io = n;
+    // (S3) c(f) = c0 + b f + kq f^2 with kq = -(de x do), c(1) = c1.
+    const Scalar dex = ex[n + 1] - ex[n], dey = ey[n + 1] - ey[n];
+    const Scalar dox = ox[n + 1] - ox[n], doy = oy[n + 1] - oy[n];
+    const Scalar kq = -(dex * doy - dey * dox);
+    const Scalar b = c1 - c0 - kq;
+    const Scalar disc = b * b - Scalar(4) * kq * c0;
+    const Scalar denom = -b + std::sqrt(std::max(disc, Scalar(0)));
+    Scalar f = denom > Scalar(0) ? Scalar(2) * c0 / denom : c0 / (c0 - c1);
+    f = std::min(std::max(f, Scalar(0)), Scalar(1));
+    const Scalar exf = ex[n] + f * dex, eyf = ey[n] + f * dey;
+    const Scalar wx = qx - (ox[n] + f * dox), wy = qy - (oy[n] + f * doy);
+    const Scalar r = (exf * wx + eyf * wy) / (exf * exf + eyf * eyf);
+    if (!(r <= max_range_)) return Scalar(0);
+    const Scalar col = r * inv_range_res_ + col_offset_;
+    if (!(col >= Scalar(first_) && col <= Scalar(last_))) return Scalar(0);
+    // (S4)
+    int m0 = static_cast<int>(col);
+    if (m0 > last_cell_) m0 = last_cell_;
+    const int m1 = m0 < last_ ? m0 + 1 : m0;
+    const Scalar g = col - Scalar(m0);
+    const Scalar* row0 = image_ + static_cast<std::ptrdiff_t>(n) * stride_;
+    const Scalar* row1 = image_ + static_cast<std::ptrdiff_t>(n + 1 == rows_ ? 0 : n + 1) * stride_;
+    return (Scalar(1) - f) * ((Scalar(1) - g) * row0[m0] + g * row0[m1]) +
+           f * ((Scalar(1) - g) * row1[m0] + g * row1[m1]);
+  }
+
+  /// I_cart at window pixel (i, j) without any skipping, walking from the table's guess: the
+  /// reference the skipping insert must reproduce exactly.
+  Scalar value(int i, int j) const {
+    Scalar qx, qy;
+    scan_point(i, j, qx, qy);
+    int n = guess(qx, qy);
+    return value_at(qx, qy, n);
+  }
+
+  int rows() const { return rows_; }
+  int first_bin() const { return first_; }
+  int last_bin() const { return last_; }
+  const Scalar* image() const { return image_; }
+  int stride() const { return stride_; }
+  /// [m] range of (fractional) bin m.
+  Scalar range_of_bin(double m) const {
+    return static_cast<Scalar>((m + 0.5) * range_res_ + range_offset_);
+  }
+  Scalar ex(int n) const { return ex_[n]; }
+  Scalar ey(int n) const { return ey_[n]; }
+  Scalar ox(int n) const { return ox_[n]; }
+  Scalar oy(int n) const { return oy_[n]; }
+  Scalar pose_cos() const { return cos_; }
+  Scalar pose_sin() const { return sin_; }
+  Scalar pose_x() const { return tx_; }
+  Scalar pose_y() const { return ty_; }
+
+ private:
+  int rows_ = 0;
+  int stride_ = 0;
+  const Scalar* image_ = nullptr;
+  int first_ = 0, last_ = 0, last_cell_ = 0;
+  Scalar max_range_ = 0, inv_range_res_ = 1, col_offset_ = 0;
+  double range_res_ = 1, range_offset_ = 0;
+  std::vector<Scalar> ex_, ey_, ox_, oy_;
+  std::vector<int> table_;
+  double phi0_ = 0, table_scale_ = 1;
+  Scalar cos_ = 1, sin_ = 0, tx_ = 0, ty_ = 0, dx0_ = 0, dy0_ = 0, res_ = 1;
+  int half_ = 0;
+};
+
+}  // namespace detail
+
+/// DRO's local map M and its sampled blur Mbar; see the header comment for (S1)-(S8).
+template <typename Scalar>
+class SmoothedScan {
+ public:
+  using Vector2 = Eigen::Matrix<Scalar, 2, 1>;
+  using Matrix2 = Eigen::Matrix<Scalar, 2, 2>;
+
+  /// Validates `options` (Error(kInvalidArgument) naming the field) and allocates the window.
+  explicit SmoothedScan(const SmoothedScanOptions& options = {}) : options_(options) {
+    ensure(std::isfinite(options.resolution_m) && options.resolution_m > 0,
+           ErrorCode::kInvalidArgument,
+           "smoothed scan: resolution_m must be finite and > 0 (got " +
+               std::to_string(options.resolution_m) + ")");
+    ensure(std::isfinite(options.radius_m) && options.radius_m > 0, ErrorCode::kInvalidArgument,
+           "smoothed scan: radius_m must be finite and > 0 (got " +
+               std::to_string(options.radius_m) + ")");
+    ensure(options.radius_m / options.resolution_m <= 10000.0, ErrorCode::kInvalidArgument,
+           "smoothed scan: radius_m / resolution_m must be at most 10000 pixels (got " +
+               std::to_string(options.radius_m / options.resolution_m) + ")");
+    ensure(std::isfinite(options.beta_ema) && options.beta_ema > 0 && options.beta_ema <= 1,
+           ErrorCode::kInvalidArgument,
+           "smoothed scan: beta_ema must be in (0, 1] (got " + std::to_string(options.beta_ema) +
+               ")");
+    ensure(std::isfinite(options.recentre_distance_m) && options.recentre_distance_m >= 0 &&
+               options.recentre_distance_m < options.radius_m,
+           ErrorCode::kInvalidArgument,
+           "smoothed scan: recentre_distance_m must be >= 0 and < radius_m (got " +
+               std::to_string(options.recentre_distance_m) + ")");
+    grid_ = CartesianGrid<Scalar>::from_radius(static_cast<Scalar>(options.radius_m),
+                                               static_cast<Scalar>(options.resolution_m));
+    half_ = grid_.half;
+    size_ = 2 * half_ + 1;
+    stride_ = size_ + 2;
+    res_ = static_cast<Scalar>(options.resolution_m);
+    inv_res_ = Scalar(1) / res_;
+    const std::size_t n = static_cast<std::size_t>(stride_) * static_cast<std::size_t>(stride_);
+    map_.assign(n, Scalar(0));
+    blur_.assign(n, Scalar(0));
+    tiles_ = (size_ + kTile - 1) / kTile;
+    tile_mask_.assign(static_cast<std::size_t>(tiles_) * static_cast<std::size_t>(tiles_), 0);
+    refresh_mask_.assign(tile_mask_.size(), 0);
+    changed_tiles_.reserve(tile_mask_.size());
+    row_buffer_.assign(static_cast<std::size_t>(stride_), Scalar(0));
+    reset();
+  }
+
+  const SmoothedScanOptions& options() const { return options_; }
+  /// True when nothing was inserted since construction or reset().
+  bool empty() const { return inserted_ == 0; }
+  /// Scans inserted since construction or reset().
+  int inserted() const { return inserted_; }
+
+  /// Clears M and Mbar and forgets the window position.
+  void reset() {
+    if (content_.valid()) clear_box(content_);
+    content_ = Box{};
+    scale_ = Scalar(1);
+    inserted_ = 0;
+    centre_i_ = 0;
+    centre_j_ = 0;
+    update_centre();
+  }
+
+  /// Inserts preprocessed scan I (pixel (n, m) at h = r_m e_n + o_n, the rows of `h` evaluated at
+  /// the scan's state; r_m = (m + 0.5) range_resolution_m + range_offset_m [m]) whose scan-start
+  /// frame is at T_map_scan in the map frame: recentres the window if needed, converts I to the
+  /// window (S3)-(S4), (S8), applies (S1) via (S2) and refreshes Mbar (S5) over the changed box.
+  /// Throws Error for h.azimuths() != scan rows, a non-finite pose, a non-positive range
+  /// resolution, or an empty or inconsistent scan; the map is unchanged then.
+  void insert(const PreprocessedScan<Scalar>& scan, const Undistortion<Scalar>& h,
+              const SE2<Scalar>& T_map_scan, double range_resolution_m, double range_offset_m) {
+    // Validate everything before changing any state.
+    context_.prepare(scan, h, T_map_scan, range_resolution_m, range_offset_m, centre_x_,
+                     centre_y_, res_, half_);
+    validate_image(scan);
+
+    const Vector2 origin = T_map_scan.translation();
+    if (empty()) {
+      // The lattice: the multiple of res nearest the first origin.
+      centre_i_ = -static_cast<long long>(std::llround(static_cast<double>(origin[0] / res_)));
+      centre_j_ = static_cast<long long>(std::llround(static_cast<double>(origin[1] / res_)));
+      update_centre();
+    } else if ((origin - Vector2(centre_x_, centre_y_)).norm() >
+               static_cast<Scalar>(options_.recentre_distance_m)) {
+      recentre(origin);
+    }
+    context_.prepare(scan, h, T_map_scan, range_resolution_m, range_offset_m, centre_x_,
+                     centre_y_, res_, half_);
+
+    // (S2): the weight of I in U.
+    const bool restart = empty() || options_.beta_ema >= 1.0;
+    Scalar weight = Scalar(1);
+    if (restart) {
+      if (content_.valid()) clear_box(content_);
+      content_ = Box{};
+      scale_ = Scalar(1);
+    } else {
+      if (scale_ < Scalar(1e-12)) renormalise();
+      scale_ *= static_cast<Scalar>(1.0 - options_.beta_ema);
+      weight = static_cast<Scalar>(options_.beta_ema) / scale_;
+    }
+
+    mark_tiles();
+    convert_tiles(weight);
+    ++inserted_;
+    content_ = content_.united(refresh_blur());
+  }
+
+  /// (S6) Mbar at map point p [m], bilinear; gradient: its exact derivative d Mbar / d p [1/m].
+  /// Outside the window: value 0, gradient 0, returns false.
+  bool sample(const Vector2& p_map, Scalar& value, Vector2* gradient = nullptr) const {
+    Scalar u, v;
+    int i0, j0;
+    if (!locate(p_map, u, v, i0, j0)) {
+      value = Scalar(0);
+      if (gradient) gradient->setZero();
+      return false;
+    }
+    const Scalar* b = blur_.data() + index(i0, j0);
+    const Scalar b00 = b[0], b01 = b[1], b10 = b[stride_], b11 = b[stride_ + 1];
+    const Scalar a = b00 + v * (b01 - b00);
+    const Scalar c = b10 + v * (b11 - b10);
+    value = scale_ * (a + u * (c - a));
+    if (gradient) {
+      const Scalar d_u = c - a;
+      const Scalar d_v = (Scalar(1) - u) * (b01 - b00) + u * (b11 - b10);
+      (*gradient)[0] = -scale_ * inv_res_ * d_u;
+      (*gradient)[1] = scale_ * inv_res_ * d_v;
+    }
+    return true;
+  }
+
+  /// (S7) value as sample(); gradient [1/m] the bilinear interpolation of the central-difference
+  /// gradient images of Mbar; hessian [1/m^2] the derivative of that interpolant, symmetrised.
+  /// Outside the window: zeros, returns false.
+  bool sample_smooth(const Vector2& p_map, Scalar& value, Vector2& gradient,
+                     Matrix2& hessian) const {
+    Scalar u, v;
+    int i0, j0;
+    if (!locate(p_map, u, v, i0, j0)) {
+      value = Scalar(0);
+      gradient.setZero();
+      hessian.setZero();
+      return false;
+    }
+    const int w = stride_;
+    const Scalar* b = blur_.data() + index(i0, j0);  // b[di * w + dj] = Mbar(i0 + di, j0 + dj)
+    const Scalar b00 = b[0], b01 = b[1], b10 = b[w], b11 = b[w + 1];
+    const Scalar a = b00 + v * (b01 - b00);
+    const Scalar c = b10 + v * (b11 - b10);
+    value = scale_ * (a + u * (c - a));
+    // Central differences at the four corners (the one-pixel zero border makes -1 and +2 valid).
+    const Scalar gi00 = Scalar(0.5) * (b[w] - b[-w]), gi01 = Scalar(0.5) * (b[w + 1] - b[1 - w]);
+    const Scalar gi10 = Scalar(0.5) * (b[2 * w] - b[0]);
+    const Scalar gi11 = Scalar(0.5) * (b[2 * w + 1] - b[1]);
+    const Scalar gj00 = Scalar(0.5) * (b[1] - b[-1]), gj01 = Scalar(0.5) * (b[2] - b[0]);
+    const Scalar gj10 = Scalar(0.5) * (b[w + 1] - b[w - 1]);
+    const Scalar gj11 = Scalar(0.5) * (b[w + 2] - b[w]);
+    const Scalar one_u = Scalar(1) - u, one_v = Scalar(1) - v;
+    const Scalar gi = one_u * (one_v * gi00 + v * gi01) + u * (one_v * gi10 + v * gi11);
+    const Scalar gj = one_u * (one_v * gj00 + v * gj01) + u * (one_v * gj10 + v * gj11);
+    const Scalar gi_u = one_v * (gi10 - gi00) + v * (gi11 - gi01);
+    const Scalar gi_v = one_u * (gi01 - gi00) + u * (gi11 - gi10);
+    const Scalar gj_u = one_v * (gj10 - gj00) + v * (gj11 - gj01);
+    const Scalar gj_v = one_u * (gj01 - gj00) + u * (gj11 - gj10);
+    // x = -(i - c) res, y = (j - c) res: d/dx = -(1/res) d/di, d/dy = (1/res) d/dj.
+    const Scalar k1 = scale_ * inv_res_;
+    const Scalar k2 = k1 * inv_res_;
+    gradient[0] = -k1 * gi;
+    gradient[1] = k1 * gj;
+    const Scalar off = Scalar(-0.5) * k2 * (gi_v + gj_u);
+    hessian(0, 0) = k2 * gi_u;
+    hessian(1, 1) = k2 * gj_v;
+    hessian(0, 1) = off;
+    hessian(1, 0) = off;
+    return true;
+  }
+
+  /// M (not blurred) at true scale, bilinear, at map point p [m]; 0 outside the window.
+  Scalar map_value(const Vector2& p_map) const {
+    Scalar u, v;
+    int i0, j0;
+    if (!locate(p_map, u, v, i0, j0)) return Scalar(0);
+    const Scalar* m = map_.data() + index(i0, j0);
+    const Scalar a = m[0] + v * (m[1] - m[0]);
+    const Scalar c = m[stride_] + v * (m[stride_ + 1] - m[stride_]);
+    return scale_ * (a + u * (c - a));
+  }
+
+  /// M of the stored window at true scale; pixel (i, j) is at the map point
+  /// window_centre() + window_grid().point(i, j).
+  ImageX<Scalar> map_image() const { return copy_window(map_); }
+  /// Mbar of the stored window at true scale, same pixels as map_image().
+  ImageX<Scalar> blurred_image() const { return copy_window(blur_); }
+  /// [m] map-frame point of the window's centre pixel (half, half).
+  Vector2 window_centre() const { return Vector2(centre_x_, centre_y_); }
+  /// The window's grid (resolution, half).
+  CartesianGrid<Scalar> window_grid() const { return grid_; }
+
+ private:
+  static constexpr int kTile = 4;   // (S8) tile side [px]
+  static constexpr int kBlock = 8;  // (S8) polar block [bins]
+
+  struct Box {  // inclusive pixel box; empty when i0 > i1
+    int i0 = 0, i1 = -1, j0 = 0, j1 = -1;
+    bool valid() const { return i0 <= i1 && j0 <= j1; }
+    Box dilated(int d) const { return valid() ? Box{i0 - d, i1 + d, j0 - d, j1 + d} : *this; }
+    Box clipped(int size) const {
+      Box b{std::max(i0, 0), std::min(i1, size - 1), std::max(j0, 0), std::min(j1, size - 1)};
+      return b.valid() ? b : Box{};
+    }
+    Box shifted(int di, int dj) const {
+      return valid() ? Box{i0 - di, i1 - di, j0 - dj, j1 - dj} : *this;
+    }
+    Box united(const Box& o) const {
+      if (!valid()) return o;
+      if (!o.valid()) return *this;
+      return Box{std::min(i0, o.i0), std::max(i1, o.i1), std::min(j0, o.j0), std::max(j1, o.j1)};
+    }
+  };
+
+  std::size_t index(int i, int j) const {
+    return static_cast<std::size_t>(i + 1) * static_cast<std::size_t>(stride_) +
+           static_cast<std::size_t>(j + 1);
+  }
+
+  // Fractional pixel (u, v in [0, 1]) of the cell (i0, j0) holding p; false outside the window.
+  bool locate(const Vector2& p, Scalar& u, Scalar& v, int& i0, int& j0) const {
+    const Scalar fi = Scalar(half_) - (p[0] - centre_x_) * inv_res_;
+    const Scalar fj = Scalar(half_) + (p[1] - centre_y_) * inv_res_;
+    const Scalar last = Scalar(size_ - 1);
+    if (!(fi >= Scalar(0) && fi <= last && fj >= Scalar(0) && fj <= last)) return false;
+    i0 = std::min(static_cast<int>(fi), size_ - 2);
+    j0 = std::min(static_cast<int>(fj), size_ - 2);
+    u = fi - Scalar(i0);
+    v = fj - Scalar(j0);
+    return true;
+  }
+
+  void update_centre() {
+    // Pixel (half, half) of the window with lattice indices (centre_i_, centre_j_): x = -i res.
+    centre_x_ = static_cast<Scalar>(-static_cast<double>(centre_i_) * options_.resolution_m);
+    centre_y_ = static_cast<Scalar>(static_cast<double>(centre_j_) * options_.resolution_m);
+  }
+
+  void validate_image(const PreprocessedScan<Scalar>& scan) const {
+    const int width = scan.last_bin - scan.first_bin + 1;
+    for (int n = 0; n < scan.azimuths(); ++n)
+      ensure(scan.image.row(n).segment(scan.first_bin, width).allFinite(), ErrorCode::kNumerical,
+             "smoothed scan: the preprocessed scan has NaN or Inf in row " + std::to_string(n));
+  }
+
+  ImageX<Scalar> copy_window(const std::vector<Scalar>& image) const {
+    ImageX<Scalar> out(size_, size_);
+    for (int i = 0; i < size_; ++i)
+      for (int j = 0; j < size_; ++j) out(i, j) = scale_ * image[index(i, j)];
+    return out;
+  }
+
+  void clear_box(const Box& box) {
+    const std::size_t len = static_cast<std::size_t>(box.j1 - box.j0 + 1);
+    for (int i = box.i0; i <= box.i1; ++i) {
+      std::fill_n(map_.begin() + static_cast<std::ptrdiff_t>(index(i, box.j0)), len, Scalar(0));
+      std::fill_n(blur_.begin() + static_cast<std::ptrdiff_t>(index(i, box.j0)), len, Scalar(0));
+    }
+  }
+
+  // (S2) M = s U: fold s into U and Ubar.
+  void renormalise() {
+    if (content_.valid()) {
+      const Scalar tiny = Scalar(1e-30);
+      for (int i = content_.i0; i <= content_.i1; ++i) {
+        Scalar* m = map_.data() + index(i, content_.j0);
+        Scalar* b = blur_.data() + index(i, content_.j0);
+        for (int j = 0; j <= content_.j1 - content_.j0; ++j) {
+          const Scalar mv = m[j] * scale_, bv = b[j] * scale_;
+          m[j] = std::abs(mv) < tiny ? Scalar(0) : mv;
+          b[j] = std::abs(bv) < tiny ? Scalar(0) : bv;
+        }
+      }
+    }
+    scale_ = Scalar(1);
+  }
+
+  // Moves the window by whole pixels so its centre is the lattice pixel nearest `origin`.
+  void recentre(const Vector2& origin) {
+    const long long new_i = -std::llround(static_cast<double>(origin[0] / res_));
+    const long long new_j = std::llround(static_cast<double>(origin[1] / res_));
+    const long long ddi = new_i - centre_i_;
+    const long long ddj = new_j - centre_j_;
+    if (ddi == 0 && ddj == 0) return;
+    centre_i_ = new_i;
+    centre_j_ = new_j;
+    update_centre();
+    if (!content_.valid()) return;
+    if (std::llabs(ddi) >= size_ || std::llabs(ddj) >= size_) {
+      clear_box(content_);
+      content_ = Box{};
+      return;
+    }
+    // New pixel (i, j) = old pixel (i + di, j + dj).
+    const int di = static_cast<int>(ddi), dj = static_cast<int>(ddj);
+    const Box old_box = content_;
+    const Box new_box = old_box.shifted(di, dj).clipped(size_);
+    if (new_box.valid()) {
+      const std::size_t len = static_cast<std::size_t>(new_box.j1 - new_box.j0 + 1);
+      auto move_row = [&](int i) {
+        for (std::vector<Scalar>* image : {&map_, &blur_}) {
+          Scalar* data = image->data();
+          std::memmove(data + index(i, new_box.j0), data + index(i + di, new_box.j0 + dj),
+                       len * sizeof(Scalar));
+        }
+      };
+      // Rows read (i + di) are never ones already written.
+      if (di >= 0) {
+        for (int i = new_box.i0; i <= new_box.i1; ++i) move_row(i);
+      } else {
+        for (int i = new_box.i1; i >= new_box.i0; --i) move_row(i);
+      }
+    }
+    // Zero what the old box held outside the new one.
+    auto zero = [&](int i, int j0, int j1) {
+      if (j0 > j1) return;
+      const std::size_t len = static_cast<std::size_t>(j1 - j0 + 1);
+      std::fill_n(map_.begin() + static_cast<std::ptrdiff_t>(index(i, j0)), len, Scalar(0));
+      std::fill_n(blur_.begin() + static_cast<std::ptrdiff_t>(index(i, j0)), len, Scalar(0));
+    };
+    for (int i = old_box.i0; i <= old_box.i1; ++i) {
+      if (new_box.valid() && i >= new_box.i0 && i <= new_box.i1) {
+        zero(i, old_box.j0, std::min(old_box.j1, new_box.j0 - 1));
+        zero(i, std::max(old_box.j0, new_box.j1 + 1), old_box.j1);
+      } else {
+        zero(i, old_box.j0, old_box.j1);
+      }
+    }
+    content_ = new_box;
+  }
+
+  // (S8): flags the tiles that the bounding box of an occupied (row cell, bin block) touches.
+  void mark_tiles() {
+    const detail::ScanToWindow<Scalar>& ctx = context_;
+    const int rows = ctx.rows();
+    const int first = ctx.first_bin(), last = ctx.last_bin();
+    const int blocks = (last - first) / kBlock + 1;  // block b: cells with m0 in [first + 16b, ..)
+    // Block b reads bins [first + 16 b, min(first + 16 (b + 1), last)].
+    row_flags_.assign(static_cast<std::size_t>(rows) * static_cast<std::size_t>(blocks), 0);
+    for (int n = 0; n < rows; ++n) {
+      const Scalar* row = ctx.image() + static_cast<std::ptrdiff_t>(n) * ctx.stride();
+      std::uint8_t* flags = row_flags_.data() + static_cast<std::size_t>(n) * blocks;
+      for (int m = first; m <= last; ++m) {
+        if (row[m] == Scalar(0)) continue;
+        const int rel = m - first;
+        const int b = rel / kBlock;
+        if (b < blocks) flags[b] = 1;
+        if (rel % kBlock == 0 && b > 0) flags[b - 1] = 1;
+      }
+    }
+    tile_box_ = Box{};
+    const Scalar c = ctx.pose_cos(), s = ctx.pose_sin();
+    const Scalar tx = ctx.pose_x(), ty = ctx.pose_y();
+    const Scalar margin = Scalar(0.05);  // [px] against rounding
+    for (int n = 0; n < rows; ++n) {
+      const std::uint8_t* f0 = row_flags_.data() + static_cast<std::size_t>(n) * blocks;
+      const std::uint8_t* f1 =
+          row_flags_.data() + static_cast<std::size_t>(n + 1 == rows ? 0 : n + 1) * blocks;
+      for (int b = 0; b < blocks; ++b) {
+        if (!(f0[b] | f1[b])) continue;
+        const Scalar ra = ctx.range_of_bin(first + kBlock * b);
+        const Scalar rb = ctx.range_of_bin(std::min(first + kBlock * (b + 1), last));
+        Scalar imin = std::numeric_limits<Scalar>::max(), imax = -imin;
+        Scalar jmin = imin, jmax = -imin;
+        for (int k = 0; k < 4; ++k) {
+          const int row = n + (k >> 1);
+          const Scalar r = (k & 1) ? rb : ra;
+          const Scalar qx = r * ctx.ex(row) + ctx.ox(row);
+          const Scalar qy = r * ctx.ey(row) + ctx.oy(row);
+          const Scalar px = c * qx - s * qy + tx;
+          const Scalar py = s * qx + c * qy + ty;
+          const Scalar fi = Scalar(half_) - (px - centre_x_) * inv_res_;
+          const Scalar fj = Scalar(half_) + (py - centre_y_) * inv_res_;
+          imin = std::min(imin, fi);
+          imax = std::max(imax, fi);
+          jmin = std::min(jmin, fj);
+          jmax = std::max(jmax, fj);
+        }
+        const Scalar lim = Scalar(size_);
+        if (!(imax >= -margin && jmax >= -margin && imin <= lim && jmin <= lim)) continue;
+        const int i0 = std::max(0, static_cast<int>(std::ceil(imin - margin)));
+        const int i1 = std::min(size_ - 1, static_cast<int>(std::floor(imax + margin)));
+        const int j0 = std::max(0, static_cast<int>(std::ceil(jmin - margin)));
+        const int j1 = std::min(size_ - 1, static_cast<int>(std::floor(jmax + margin)));
+        if (i0 > i1 || j0 > j1) continue;
+        const Box t{i0 / kTile, i1 / kTile, j0 / kTile, j1 / kTile};
+        for (int ti = t.i0; ti <= t.i1; ++ti)
+          std::fill_n(tile_mask_.begin() + static_cast<std::ptrdiff_t>(ti) * tiles_ + t.j0,
+                      t.j1 - t.j0 + 1, std::uint8_t(1));
+        tile_box_ = tile_box_.united(t);
+      }
+    }
+  }
+
+  // (S3), (S4) on the marked tiles, U += weight I_cart (S2); lists the tiles that changed.
+  void convert_tiles(Scalar weight) {
+    changed_tiles_.clear();
+    if (!tile_box_.valid()) return;
+    const detail::ScanToWindow<Scalar>& ctx = context_;
+    for (int ti = tile_box_.i0; ti <= tile_box_.i1; ++ti) {
+      int previous_tj = -2, previous_start = 0;
+      for (int tj = tile_box_.j0; tj <= tile_box_.j1; ++tj) {
+        std::uint8_t& mark = tile_mask_[static_cast<std::size_t>(ti) * tiles_ + tj];
+        if (!mark) continue;
+        mark = 0;
+        const int i_begin = ti * kTile, i_end = std::min(size_, i_begin + kTile);
+        const int j_begin = tj * kTile, j_end = std::min(size_, j_begin + kTile);
+        Scalar qx, qy;
+        // The walk of (S3) starts from the left neighbour tile's cell, else from the table.
+        int row_start = previous_start;
+        if (tj != previous_tj + 1) {
+          ctx.scan_point(i_begin, j_begin, qx, qy);
+          row_start = ctx.guess(qx, qy);
+        }
+        previous_tj = tj;
+        bool first_row = true;
+        bool any = false;
+        for (int i = i_begin; i < i_end; ++i) {
+          int n = row_start;
+          Scalar* u = map_.data() + index(i, 0);
+          for (int j = j_begin; j < j_end; ++j) {
+            ctx.scan_point(i, j, qx, qy);
+            const Scalar value = ctx.value_at(qx, qy, n);
+            if (j == j_begin) {
+              row_start = n;
+              if (first_row) previous_start = n;
+              first_row = false;
+            }
+            u[j] += weight * value;  // (S2); adding 0 leaves U as it was
+            any = any || value != Scalar(0);
+          }
+        }
+        if (any) changed_tiles_.push_back(ti * tiles_ + tj);
+      }
+    }
+  }
+
+  // (S5) Ubar = kappa (G * U) on the changed tiles and their neighbours,
+  // kappa = max U / max (G * U) over them. Returns the refreshed pixel box (empty: no change).
+  Box refresh_blur() {
+    if (changed_tiles_.empty()) return Box{};
+    Box tb;
+    for (const int id : changed_tiles_) {
+      const int ti = id / tiles_, tj = id % tiles_;
+      const Box t = Box{ti - 1, ti + 1, tj - 1, tj + 1}.clipped(tiles_);
+      for (int a = t.i0; a <= t.i1; ++a)
+        std::fill_n(refresh_mask_.begin() + static_cast<std::ptrdiff_t>(a) * tiles_ + t.j0,
+                    t.j1 - t.j0 + 1, std::uint8_t(1));
+      tb = tb.united(t);
+    }
+    const int w = stride_;
+    Scalar max_m = Scalar(0), max_b = Scalar(0);
+    Scalar* vsum = row_buffer_.data() + 1;  // vsum[j], j in [-1, size]
+    // Calls f(i, j0, j1) on every pixel row span of refreshed tiles.
+    auto for_spans = [&](auto&& f) {
+      for (int ti = tb.i0; ti <= tb.i1; ++ti) {
+        const std::uint8_t* mask = refresh_mask_.data() + static_cast<std::size_t>(ti) * tiles_;
+        for (int tj = tb.j0; tj <= tb.j1;) {
+          if (!mask[tj]) {
+            ++tj;
+            continue;
+          }
+          int tk = tj;
+          while (tk + 1 <= tb.j1 && mask[tk + 1]) ++tk;
+          const int j0 = tj * kTile, j1 = std::min(size_, (tk + 1) * kTile) - 1;
+          const int i_end = std::min(size_, (ti + 1) * kTile);
+          for (int i = ti * kTile; i < i_end; ++i) f(i, j0, j1);
+          tj = tk + 1;
+        }
+      }
+    };
+    for_spans([&](int i, int j0, int j1) {
+      const Scalar* m = map_.data() + index(i, 0);
+      for (int j = j0 - 1; j <= j1 + 1; ++j) vsum[j] = m[j - w] + Scalar(2) * m[j] + m[j + w];
+      Scalar* b = blur_.data() + index(i, 0);
+      for (int j = j0; j <= j1; ++j) {
+        const Scalar g = (vsum[j - 1] + Scalar(2) * vsum[j] + vsum[j + 1]) * Scalar(0.0625);
+        b[j] = g;
+        max_b = std::max(max_b, g);
+        max_m = std::max(max_m, m[j]);
+      }
+    });
+    if (max_b > Scalar(0)) {  // else all zero: Ubar is already G * U = 0
+      const Scalar kappa = max_m / max_b;
+      for_spans([&](int i, int j0, int j1) {
+        Scalar* b = blur_.data() + index(i, 0);
+        for (int j = j0; j <= j1; ++j) b[j] *= kappa;
+      });
+    }
+    for (int ti = tb.i0; ti <= tb.i1; ++ti)
+      std::fill_n(refresh_mask_.begin() + static_cast<std::ptrdiff_t>(ti) * tiles_ + tb.j0,
+                  tb.j1 - tb.j0 + 1, std::uint8_t(0));
+    return Box{tb.i0 * kTile, (tb.i1 + 1) * kTile - 1, tb.j0 * kTile, (tb.j1 + 1) * kTile - 1}
+        .clipped(size_);
+  }
+
+  SmoothedScanOptions options_;
+  CartesianGrid<Scalar> grid_;
+  int half_ = 0, size_ = 0, stride_ = 0, tiles_ = 0;
+  Scalar res_ = 1, inv_res_ = 1;
+  std::vector<Scalar> map_;   // U of (S2), padded by one zero pixel
+  std::vector<Scalar> blur_;  // Ubar of (S2), padded by one zero pixel
+  Scalar scale_ = 1;          // s of (S2)
+  int inserted_ = 0;
+  long long centre_i_ = 0, centre_j_ = 0;  // lattice indices of the window centre
+  Scalar centre_x_ = 0, centre_y_ = 0;     // [m]
+  Box content_;   // where U or Ubar may be non-zero
+  Box tile_box_;  // marked tiles of the current insert
+  detail::ScanToWindow<Scalar> context_;
+  std::vector<std::uint8_t> row_flags_;
+  std::vector<std::uint8_t> tile_mask_;     // (S8) tiles to convert
+  std::vector<std::uint8_t> refresh_mask_;  // (S5) tiles to refresh
+  std::vector<int> changed_tiles_;          // tiles whose U changed in this insert
+  std::vector<Scalar> row_buffer_;
+};
+
+using SmoothedScanf = SmoothedScan<float>;
+using SmoothedScand = SmoothedScan<double>;
+
+}  // namespace drtr
