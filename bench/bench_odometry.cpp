@@ -70,7 +70,7 @@ BENCHMARK(BM_SmoothedScanInsert_RAS6)->Unit(benchmark::kMillisecond);
 // OdometryFrame::timings [ms].
 void dro_frames(benchmark::State& state, const drtr::SensorParameters& sensor, int first,
                 int frames, bool use_gyro = true,
-                drtr::OdometrySolverKind solver = drtr::OdometrySolverKind::kNewton) {
+                drtr::OdometrySolverKind solver = drtr::OdometrySolverKind::kAuto) {
   drtr::DirectRadarOdometryOptions options;
   options.solver = solver;
   drtr::sim::DriveOptions o;
@@ -110,12 +110,12 @@ void BM_DroFrame_RAS6(benchmark::State& state) {
 }
 BENCHMARK(BM_DroFrame_RAS6)->Unit(benchmark::kMillisecond)->Iterations(3);
 
-// The same frames with the reference solver (normalised gradient ascent), and without gyro.
-void BM_DroFrame_RAS6_Reference(benchmark::State& state) {
+// The same frames with each solver forced, with and without gyro (kAuto picks the faster).
+void BM_DroFrame_RAS6_Newton(benchmark::State& state) {
   dro_frames(state, drtr::sensor_parameters<drtr::RAS6>(), 60, 13, true,
-             drtr::OdometrySolverKind::kGradientAscent);
+             drtr::OdometrySolverKind::kNewton);
 }
-BENCHMARK(BM_DroFrame_RAS6_Reference)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_DroFrame_RAS6_Newton)->Unit(benchmark::kMillisecond)->Iterations(3);
 
 void BM_DroFrame_RAS6_NoGyro(benchmark::State& state) {
   dro_frames(state, drtr::sensor_parameters<drtr::RAS6>(), 60, 13, false);

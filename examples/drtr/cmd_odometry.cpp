@@ -1,5 +1,5 @@
 // drtr odometry SEQ --out odom.txt [--report report.json] [--no-gyro] [--sensor NAME]
-//   [--solver newton|reference] [--frames N]: DRO (ALGORITHMS.md section 2) over a Boreas-layout
+//   [--solver auto|newton|reference] [--frames N]: DRO (ALGORITHMS.md section 2) over a Boreas-layout
 // sequence. Writes the odometry file of ARCHITECTURE.md (T_first_k at every scan's name time) and
 // a JSON report: frames, flagged and failed frames with their reasons, timing per stage, the gyro
 // bias, and, where applanix/radar_poses.csv exists, the drift of section 6 against it.
@@ -27,7 +27,7 @@ struct OdometryArgs {
   std::string out;
   std::string report;
   std::string sensor;
-  std::string solver = "newton";
+  std::string solver = "auto";
   bool no_gyro = false;
   long frames = 0;
 };
@@ -72,7 +72,8 @@ void run(const OdometryArgs& a, Context& context) {
 
   DirectRadarOdometryOptions options;
   options.solver = a.solver == "reference" ? OdometrySolverKind::kGradientAscent
-                                           : OdometrySolverKind::kNewton;
+                   : a.solver == "newton"  ? OdometrySolverKind::kNewton
+                                           : OdometrySolverKind::kAuto;
   std::unique_ptr<DirectRadarOdometry<float>> dro;
   std::vector<std::int64_t> times;
   std::vector<SE2d> poses;
@@ -157,8 +158,10 @@ void add_odometry_command(CLI::App& app, Context& context) {
   cmd->add_flag("--no-gyro", args->no_gyro, "ignore the IMU: estimate the yaw rate per scan");
   cmd->add_option("--sensor", args->sensor,
                   "sensor model (RAS6, RAS3, CIR204-H, CTS350-X); default: from the PNG width");
-  cmd->add_option("--solver", args->solver, "newton (default, fast) or reference (gradient ascent)")
-      ->check(CLI::IsMember({"newton", "reference"}));
+  cmd->add_option("--solver", args->solver,
+                  "auto (default: reference with gyro, Newton without), newton or reference "
+                  "(normalised gradient ascent)")
+      ->check(CLI::IsMember({"auto", "newton", "reference"}));
   cmd->add_option("--frames", args->frames, "process only the first N scans (0: all)")
       ->check(CLI::NonNegativeNumber);
   cmd->callback([args, &context] { run(*args, context); });

@@ -9,7 +9,8 @@
 //      at about 3/8 of the scan (the displacement's lever arm is tau), so with
 //      acceleration_compensation the interval [t_{k-1}, t_k] is integrated with
 //        (A1) v = v_{k-1} + a ((t_k - t_{k-1}) / 2 - 3 T / 8),  a = (v_{k-1} - v_{k-3}) / (t_{k-1} - t_{k-3}),
-//      |a| <= max_acceleration (a = 0 until three scans follow a failed frame or a gap);
+//      |a| <= max_acceleration (a = 0 until three scans follow a failed frame or a gap); with
+//      prediction_smoothing and no gyro, the yaw rate is the mean of the last two scans' (A2);
 //   3. maximise J(x_k) = J_C + lambda J_D against the smoothed scan at T_map_k
 //                                                             (O1)        odometry_problem.hpp
 //      from x_{k-1} (0 when its speed < min_init_speed); on the first scan only J_D can be used,
@@ -75,8 +76,12 @@ namespace drtr {
 
 /// Which maximiser step 3 uses.
 enum class OdometrySolverKind {
-  kNewton,          ///< damped Newton on the smooth model (default: fast)
-  kGradientAscent,  ///< the reference normalised gradient ascent (slow)
+  /// The faster of the two for the scan's model (bench_odometry BM_DroFrame_*, same drift):
+  /// gradient ascent with a gyro (2 states: it converges in ~9 cheap evaluations), Newton
+  /// without (3 states: the normalised steps crawl along the yaw rate, ~40 evaluations).
+  kAuto,
+  kNewton,          ///< damped Newton on the smooth model, (N1)-(N3)
+  kGradientAscent,  ///< the reference normalised gradient ascent, (R1)-(R3)
 };
 
 /// Every option of the pipeline, flat. Defaults are the published values of ALGORITHMS.md
@@ -117,7 +122,7 @@ struct DirectRadarOdometryOptions {
   bool zero_velocity_update = true;
   double zero_velocity_max_yaw_rate = 0.02;  ///< [rad/s] faster turning: never stationary
   // --- solver
-  OdometrySolverKind solver = OdometrySolverKind::kNewton;
+  OdometrySolverKind solver = OdometrySolverKind::kAuto;
   GradientAscentOptions gradient_ascent;  ///< (R1)-(R3): q 0.1, 1e-5, 1e-5, 1e-6, 250
   NewtonOptions newton;                   ///< (N1)-(N3)
   double min_init_speed_mps = 0.75;  ///< [m/s] below: start the solve from 0
@@ -126,6 +131,13 @@ struct DirectRadarOdometryOptions {
   /// constant-velocity fit, which lags it by a T/8 (T the scan duration): 8 mm per scan at
   /// 1 m/s^2, 0.5 % of the distance over an acceleration. false: the reference behaviour.
   bool acceleration_compensation = true;
+  /// Free (not in the reference): without gyro, turn the scan start with the mean yaw rate of
+  /// the last two scans, (A2). A yaw-rate error of one scan misplaces the next scan's start,
+  /// whose solve over-corrects it: the yaw rate and the lateral velocity then alternate in sign
+  /// from scan to scan, growing at speed; the two-scan mean does not feed that mode. (Averaging
+  /// the velocity too would add a lag that destabilises slower modes; it is not done.) false:
+  /// the previous scan's yaw rate (reference).
+  bool prediction_smoothing = true;
   double max_acceleration_mps2 = 10.0;  ///< [m/s^2] speed change that triggers the degraded mode
   double degraded_power = 6.0;     ///< exponent of (C4)
   int min_pixels = 200;            ///< fewer non-zero pixels (inside the map): kNoReturns
@@ -296,10 +308,11 @@ class DirectRadarOdometry {
         add_message(frame, "scan started " + std::to_string(dt_us / 1000) +
                                " ms after the previous one: constant velocity over the gap");
       }
+      const Prediction prediction = predicted_motion(frame.start_us);
       T_map_start = previous_.stationary
                         ? previous_.T_map_start
                         : previous_.T_map_start *
-                              motion(predicted_velocity(frame.start_us), previous_.yaw_rate,
+                              motion(prediction.velocity, prediction.yaw_rate,
                                      previous_.used_gyro && gyro_ok ? &*signal : nullptr,
                                      previous_.start_us, frame.start_us);
     }
@@ -455,7 +468,7 @@ class DirectRadarOdometry {
     // (A1) differences over two scans: blind to a velocity error alternating from scan to scan,
     // which a one-scan difference would amplify.
     if (frame.failed() || frame.has(kTimeGap)) history_.clear();
-    if (!frame.failed()) history_.push_back({frame.start_us, frame.velocity});
+    if (!frame.failed()) history_.push_back({frame.start_us, frame.velocity, frame.yaw_rate});
     while (history_.size() > 3) history_.erase(history_.begin());
     previous_.scan_duration_us = scan.time_us.back() - scan.time_us.front();
     previous_.start_us = frame.start_us;
@@ -517,23 +530,35 @@ class DirectRadarOdometry {
 
   template <typename Problem>
   SolverSummary run_solver(Problem& problem, const Eigen::Vector3d& x0) const {
-    return options_.solver == OdometrySolverKind::kNewton
-               ? solve_newton(problem, x0, options_.newton)
-               : solve_gradient_ascent(problem, x0, options_.gradient_ascent);
+    const bool newton = options_.solver == OdometrySolverKind::kNewton ||
+                        (options_.solver == OdometrySolverKind::kAuto && problem.dimension() == 3);
+    return newton ? solve_newton(problem, x0, options_.newton)
+                  : solve_gradient_ascent(problem, x0, options_.gradient_ascent);
   }
 
-  // The velocity that carries the previous scan start to `start_us` (step 2, (A1)).
-  Eigen::Vector2d predicted_velocity(std::int64_t start_us) const {
-    if (!options_.acceleration_compensation || history_.size() < 3) return previous_.velocity;
-    const HistoryEntry& newest = history_.back();
-    const HistoryEntry& oldest = history_.front();
-    const double dt = 1e-6 * static_cast<double>(newest.start_us - oldest.start_us);
-    if (!(dt > 0)) return previous_.velocity;
-    Eigen::Vector2d a = (newest.velocity - oldest.velocity) / dt;
-    if (a.norm() > options_.max_acceleration_mps2) a *= options_.max_acceleration_mps2 / a.norm();
-    const double lead = 0.5e-6 * static_cast<double>(start_us - previous_.start_us) -
-                        0.375e-6 * static_cast<double>(previous_.scan_duration_us);
-    return previous_.velocity + lead * a;
+  // The motion state that carries the previous scan start to `start_us` (step 2, (A1), (A2)).
+  struct Prediction {
+    Eigen::Vector2d velocity;
+    double yaw_rate;
+  };
+  Prediction predicted_motion(std::int64_t start_us) const {
+    Prediction p{previous_.velocity, previous_.yaw_rate};
+    const std::size_t n = history_.size();
+    // [s] from the time the state stands for (3/8 into its scan) to the middle of the interval.
+    double lead = 0.5e-6 * static_cast<double>(start_us - previous_.start_us) -
+                  0.375e-6 * static_cast<double>(previous_.scan_duration_us);
+    if (options_.prediction_smoothing && n >= 2)  // (A2)
+      p.yaw_rate = 0.5 * (history_[n - 2].yaw_rate + history_[n - 1].yaw_rate);
+    if (options_.acceleration_compensation && n >= 3) {  // (A1)
+      const double dt = 1e-6 * static_cast<double>(history_.back().start_us - history_.front().start_us);
+      if (dt > 0) {
+        Eigen::Vector2d acc = (history_.back().velocity - history_.front().velocity) / dt;
+        if (acc.norm() > options_.max_acceleration_mps2)
+          acc *= options_.max_acceleration_mps2 / acc.norm();
+        p.velocity += lead * acc;
+      }
+    }
+    return p;
   }
 
   // T(x; t_a -> t_b): (G4) with the gyro signal, (G5) without.
@@ -606,6 +631,7 @@ class DirectRadarOdometry {
   struct HistoryEntry {
     std::int64_t start_us;
     Eigen::Vector2d velocity;
+    double yaw_rate;
   };
   std::vector<HistoryEntry> history_;  // the last three solved scans, for (A1)
   SE2<double> T_map_first_report_;

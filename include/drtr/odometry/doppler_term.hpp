@@ -400,14 +400,19 @@ class DopplerTerm {
     g_ = ImageX<Scalar>::Zero(rows, filtered + 2);
     dg_ = ImageX<Scalar>::Zero(rows, filtered + 2);
     if (width == 0) return;
-    // Source rows with 2B zeros either side: column first - 2B + j at index j.
-    ImageX<Scalar> padded = ImageX<Scalar>::Zero(rows, width + 4 * B);
-    padded.block(0, 2 * B, rows, width) = scan.image.block(0, first, rows, width);
+    // (D2) as a scatter: G_n(m) = sum_j sum_b w_jb I_{n + a_j}(m + b), so each non-zero source
+    // pixel (bin p) adds w_jb I to column m = p - b of the rows that read it. The preprocessed
+    // image is sparse (about a tenth of the window), so this costs an order of magnitude less
+    // than filtering every bin.
+    std::vector<std::size_t> row_begin(static_cast<std::size_t>(rows) + 1, 0);
+    for (const auto& p : scan.pixels) ++row_begin[static_cast<std::size_t>(p.row) + 1];
+    for (int n = 0; n < rows; ++n) row_begin[n + 1] += row_begin[n];
 
     const std::vector<int> offsets = row_offsets();
     const std::size_t n_off = offsets.size();
     std::vector<Weights> cache(std::size_t{1} << n_off);
     std::vector<char> solved(cache.size(), 0);
+    std::vector<Scalar> wv(static_cast<std::size_t>(2 * B + 1)), ws(wv.size());
     for (int n = 0; n < rows; ++n) {
       unsigned mask = 0;
       for (std::size_t j = 0; j < n_off; ++j)
@@ -417,17 +422,23 @@ class DopplerTerm {
         solved[mask] = 1;
       }
       const Weights& w = cache[mask];
-      auto g = g_.row(n).segment(1, filtered);
-      auto dg = dg_.row(n).segment(1, filtered);
+      Scalar* g = g_.row(n).data();
+      Scalar* dg = dg_.row(n).data();
       for (std::size_t j = 0; j < n_off; ++j) {
         if (!(mask & (1u << j))) continue;
-        const auto src = padded.row(n + offsets[j]);
         for (int b = -B; b <= B; ++b) {
-          // Stored column k (1..filtered) is bin first - B - 1 + k; its source bin + b is at
-          // padded index k - 1 + B + b.
-          const auto s = src.segment(B + b, filtered);
-          g += static_cast<Scalar>(w.value[j][b + B]) * s;
-          dg += static_cast<Scalar>(w.slope[j][b + B]) * s;
+          wv[b + B] = static_cast<Scalar>(w.value[j][b + B]);
+          ws[b + B] = static_cast<Scalar>(w.slope[j][b + B]);
+        }
+        const int source = n + offsets[j];
+        for (std::size_t i = row_begin[source]; i < row_begin[source + 1]; ++i) {
+          const auto& p = scan.pixels[i];
+          // Stored column k (1..filtered) is bin col0_ + k; source bin p.bin feeds m = p.bin - b.
+          const int k0 = p.bin - col0_;
+          for (int b = -B; b <= B; ++b) {
+            g[k0 - b] += wv[b + B] * p.value;
+            dg[k0 - b] += ws[b + B] * p.value;
+          }
         }
       }
     }

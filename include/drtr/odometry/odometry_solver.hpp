@@ -18,9 +18,11 @@
 // smooth model's gradient g and Hessian H at x (H negative definite near a maximum),
 //   (N1) (-H + mu D) delta = g,  D = diag(|H_ii|) (Levenberg-Marquardt damping, mu = 0 first),
 //   (N2) accept x + delta when J increases, else mu <- max(4 mu, 1e-3) and retry (at most
-//        max_backtracks times; then stop: no ascent direction left at this scale),
-//   (N3) stop when |delta| < step_tolerance or the relative increase of J < relative_tolerance,
-//        or after max_iterations accepted steps.
+//        max_backtracks rejections; then stop: no ascent left at this scale); a (-H + mu D)
+//        that is not positive definite raises mu the same way without counting,
+//   (N3) stop when |delta| < step_tolerance or the relative increase of J, achieved or predicted
+//        by the model (g^T delta - delta^T A delta / 2), < relative_tolerance, or after
+//        max_iterations accepted steps.
 // A -H that is not positive definite (a saddle, or the edge of the map's support) is damped
 // until it is, so every accepted step increases J: the solvers can only stall, never diverge.
 // Non-finite values end the solve with Status::kNumericalFailure and the last finite state.
@@ -83,9 +85,11 @@ struct GradientAscentOptions {
 /// Damped Newton, (N1)-(N3).
 struct NewtonOptions {
   double step_tolerance = 1e-5;       ///< stop when |delta| is shorter [state units]
-  double relative_tolerance = 1e-9;   ///< stop when J grows by less than this fraction
+  double relative_tolerance = 1e-9;   ///< stop when J grows (or would grow) by less than this fraction
   int max_iterations = 30;            ///< accepted steps at most
-  int max_backtracks = 12;            ///< damping increases per step before giving up
+  /// Rejected trials (J decreased) per step before stopping: near the optimum the float sums of
+  /// J are noisy at the 1e-7 level, and a rejected Newton step there means the noise floor.
+  int max_backtracks = 3;
   /// Largest change of each state component in one step ([m/s, m/s, rad/s]); a longer step is
   /// shortened (direction kept) so that a direction the objective hardly constrains (the yaw
   /// rate of a radar standing still) cannot jump far on a flat objective.
@@ -201,12 +205,14 @@ SolverSummary solve_newton(Problem& problem, const Eigen::Vector3d& x0,
     D = D.cwiseMax(1e-9 * std::max(D.maxCoeff(), 1e-12));
     double mu = 0;
     bool accepted = false;
-    for (int attempt = 0; attempt <= options.max_backtracks; ++attempt) {
+    // Damping that only makes A positive definite is free; rejected trials count.
+    for (int rejected = 0, indefinite = 0; rejected <= options.max_backtracks && indefinite < 40;) {
       Eigen::Matrix3d A = negH;
       A.diagonal() += mu * D;  // (N1)
       const Eigen::LLT<Eigen::Matrix3d> llt(A);
       if (llt.info() != Eigen::Success) {
         mu = std::max(4 * mu, 1e-3);
+        ++indefinite;
         continue;
       }
       Eigen::Vector3d delta = llt.solve(g);
@@ -217,6 +223,15 @@ SolverSummary solve_newton(Problem& problem, const Eigen::Vector3d& x0,
       }
       const double excess = delta.cwiseAbs().cwiseQuotient(options.max_step).maxCoeff();
       if (excess > 1) delta /= excess;
+      // (N3) before spending an evaluation: the model's predicted gain g^T delta - delta^T A
+      // delta / 2 (at most g^T delta / 2 undamped) is below the tolerance, or the step is.
+      const double predicted = g.dot(delta) - 0.5 * delta.dot(A * delta);
+      if (predicted <= options.relative_tolerance * std::abs(model.value) ||
+          delta.norm() < options.step_tolerance) {
+        s.status = SolverStatus::kConverged;
+        accepted = true;
+        break;
+      }
       const Eigen::Vector3d x = s.x + delta;
       // One pass gives the trial's value and its model for the next step.
       const ObjectiveDerivatives next = problem.smooth_model(x);
@@ -227,6 +242,7 @@ SolverSummary solve_newton(Problem& problem, const Eigen::Vector3d& x0,
       }
       if (next.value < model.value) {  // (N2)
         mu = std::max(4 * mu, 1e-3);
+        ++rejected;
         continue;
       }
       const double gain = detail::relative_increase(model.value, next.value);
