@@ -19,6 +19,7 @@
 #include "drtr/core/sensor_traits.hpp"
 #include "drtr/io/boreas_sequence.hpp"
 #include "drtr/io/polar_png.hpp"
+#include "expect_error.hpp"
 #include "test_data.hpp"
 
 namespace drtr {
@@ -26,25 +27,12 @@ namespace {
 
 namespace fs = std::filesystem;
 using test::ScratchDir;
+using test::expect_error;
 
 const std::string& real_poses_path() {
   static const std::string path =
       test::data_path("boreas/boreas-2021-09-02-11-42/applanix/radar_poses.csv");
   return path;
-}
-
-/// Runs f, expects drtr::Error of `code` whose message contains every one of `parts`.
-void expect_error(const std::function<void()>& f, ErrorCode code,
-                  const std::vector<std::string>& parts) {
-  try {
-    f();
-    ADD_FAILURE() << "expected drtr::Error (" << to_string(code) << "), nothing was thrown";
-  } catch (const Error& e) {
-    const std::string what = e.what();
-    EXPECT_EQ(e.code(), code) << "got '" << to_string(e.code()) << "': " << what;
-    for (const auto& part : parts)
-      EXPECT_NE(what.find(part), std::string::npos) << "message lacks '" << part << "': " << what;
-  }
 }
 
 void write_text(const std::string& path, const std::string& text) {

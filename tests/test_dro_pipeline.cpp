@@ -101,6 +101,7 @@ TEST(DroPipeline, Ras6StructuredWithGyro) {
   EXPECT_EQ(count_status(run, FrameStatus::kFailed), 0);
   for (const auto& f : run.frames) {
     EXPECT_TRUE(f.used_gyro) << f.index;
+    EXPECT_EQ(f.flags, 0u) << f.index << ": " << f.message;  // a clean drive raises no flag
     EXPECT_GT(f.pixels, 1000) << f.index;
     EXPECT_GE(f.timings.total_ms, f.timings.solve_ms);
   }
@@ -246,7 +247,7 @@ TEST(DroPipeline, ReversalIsReportedAndTracked) {
     reversals += f.has(kReversal);
     failed += f.failed();
   }
-  EXPECT_GE(reversals, 1);
+  EXPECT_EQ(reversals, 1);  // once, not at the standstill in between
   EXPECT_EQ(failed, 0);
   EXPECT_LT(frames.back().velocity.x(), -3.5);
   EXPECT_LT(worst, 0.3);
@@ -316,6 +317,47 @@ TEST(DroPipeline, ScansFromAColossusStreamGiveTheSameOdometry) {
     EXPECT_NE(a.status, FrameStatus::kFailed);
   }
   EXPECT_GT(from_stream.frames(), 0);
+}
+
+// A scan with lost azimuths (rows missing, as from a stream that dropped packets) is processed and
+// flagged; a scan with NaN intensities is refused with an error naming the problem.
+TEST(DroPipeline, LostAzimuthsAreFlaggedAndNaNIsRefused) {
+  sim::OpenLoopDrive drive(drive_options(sim::WorldKind::kStructured, sensor_parameters<RAS6>(), 8.0));
+  const std::vector<GyroSample> gyro = drive.gyro();
+  DirectRadarOdometry<float> dro(drive.options().sensor);
+  std::vector<OdometryFrame> frames;
+  for (int k = 20; k < 30; ++k) {
+    ScanImagef scan = drive.scan(k);
+    if (k == 25) {  // drop rows 150-159
+      ScanImagef cut = ScanImagef::zeros(scan.sensor, 390, scan.bins());
+      for (int n = 0, m = 0; n < 400; ++n) {
+        if (n >= 150 && n < 160) continue;
+        cut.intensity.row(m) = scan.intensity.row(n);
+        cut.time_us[m] = scan.time_us[n];
+        cut.encoder[m] = scan.encoder[n];
+        cut.angle[m] = scan.angle[n];
+        cut.up_chirp[m] = scan.up_chirp[n];
+        ++m;
+      }
+      scan = cut;
+    }
+    frames.push_back(dro.process(scan, &gyro));
+  }
+  EXPECT_TRUE(frames[5].has(kLostAzimuths));
+  EXPECT_NE(frames[5].message.find("10 azimuths missing"), std::string::npos) << frames[5].message;
+  for (const auto& f : frames) EXPECT_FALSE(f.failed()) << f.index << ": " << f.message;
+  const SE2d first = drive.truth(frames.front().time_us).T_world_radar;
+  const SE2d last = drive.truth(frames.back().time_us).T_world_radar;
+  EXPECT_LT(((first.inverse() * last).inverse() * frames.back().T_first_curr).translation().norm(), 0.1);
+
+  ScanImagef bad = drive.scan(30);
+  bad.intensity(3, 100) = std::numeric_limits<float>::quiet_NaN();
+  try {
+    dro.process(bad, &gyro);
+    ADD_FAILURE() << "a NaN intensity was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("NaN"), std::string::npos) << e.what();
+  }
 }
 
 TEST(DroPipeline, RejectsAScanOfAnotherSensor) {

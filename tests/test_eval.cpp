@@ -22,6 +22,7 @@
 #include "drtr/io/boreas_sequence.hpp"
 #include "drtr/io/ground_truth.hpp"
 #include "drtr/io/odometry_file.hpp"
+#include "expect_error.hpp"
 #include "test_data.hpp"
 
 namespace drtr {
@@ -29,23 +30,10 @@ namespace {
 
 namespace fs = std::filesystem;
 using test::ScratchDir;
+using test::expect_error;
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kDeg = kPi / 180.0;
-
-/// Runs f, expects drtr::Error of `code` whose message contains every one of `parts`.
-void expect_error(const std::function<void()>& f, ErrorCode code,
-                  const std::vector<std::string>& parts) {
-  try {
-    f();
-    ADD_FAILURE() << "expected drtr::Error (" << to_string(code) << "), nothing was thrown";
-  } catch (const Error& e) {
-    const std::string what = e.what();
-    EXPECT_EQ(e.code(), code) << "got '" << to_string(e.code()) << "': " << what;
-    for (const auto& part : parts)
-      EXPECT_NE(what.find(part), std::string::npos) << "message lacks '" << part << "': " << what;
-  }
-}
 
 void write_text(const std::string& path, const std::string& text) {
   std::ofstream out(path, std::ios::binary);

@@ -48,7 +48,7 @@ nlohmann::json flag_names(unsigned flags) {
       {kTimeGap, "time gap"},         {kGyroUnusable, "gyro unusable"},
       {kGyroPatched, "gyro patched"}, {kNoReturns, "no returns"},
       {kReversal, "reversal"},        {kSolverFailure, "solver failure"},
-      {kAcceleration, "acceleration"}};
+      {kAcceleration, "acceleration"}, {kLostAzimuths, "lost azimuths"}};
   for (const auto& [flag, name] : all)
     if (flags & flag) names.push_back(name);
   return names;

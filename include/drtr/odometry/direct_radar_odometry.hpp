@@ -39,7 +39,8 @@
 //     with the yaw-rate model instead (kGyroUnusable); patched spans give kGyroPatched;
 //   - a scan with no return above threshold (or too few inside the map): kNoReturns, the frame
 //     fails and keeps the prediction, the map is not updated;
-//   - the forward speed changing sign (driving backwards): kReversal, reported, solved normally.
+//   - the radar moving clearly (|v_x| > reversal_speed) against its last clear direction:
+//     kReversal, reported, solved normally.
 // Structural errors (a scan of another sensor, non-increasing azimuth times, bad options) throw
 // Error with a clear message.
 #pragma once
@@ -76,9 +77,10 @@ namespace drtr {
 
 /// Which maximiser step 3 uses.
 enum class OdometrySolverKind {
-  /// The faster of the two for the scan's model (bench_odometry BM_DroFrame_*, same drift):
-  /// gradient ascent with a gyro (2 states: it converges in ~9 cheap evaluations), Newton
-  /// without (3 states: the normalised steps crawl along the yaw rate, ~40 evaluations).
+  /// The reference where it is as fast, Newton where it is not (bench_odometry BM_DroFrame_*,
+  /// same drift): with a gyro (2 states) both solve a RAS6 frame in about 9 ms, so the reference
+  /// gradient ascent is kept; without (3 states) its normalised steps crawl along the yaw rate
+  /// (about 60 evaluations, 46 ms) and Newton takes 12 ms.
   kAuto,
   kNewton,          ///< damped Newton on the smooth model, (N1)-(N3)
   kGradientAscent,  ///< the reference normalised gradient ascent, (R1)-(R3)
@@ -141,6 +143,7 @@ struct DirectRadarOdometryOptions {
   double max_acceleration_mps2 = 10.0;  ///< [m/s^2] speed change that triggers the degraded mode
   double degraded_power = 6.0;     ///< exponent of (C4)
   int min_pixels = 200;            ///< fewer non-zero pixels (inside the map): kNoReturns
+  double reversal_speed_mps = 0.3; ///< [m/s] |v_x| that counts as moving in a direction (kReversal)
   // --- time
   double max_time_gap_factor = 1.5;  ///< scan starts further apart than this many periods: kTimeGap
 };
@@ -172,6 +175,7 @@ enum FrameFlag : unsigned {
   kReversal = 1u << 4,       ///< the forward velocity changed sign
   kSolverFailure = 1u << 5,  ///< the solver reported a numerical failure
   kAcceleration = 1u << 6,   ///< the speed change exceeded max_acceleration * period
+  kLostAzimuths = 1u << 7,   ///< the scan has fewer azimuths than the sensor (lost packets)
 };
 
 /// Wall-clock time of the stages of one frame [ms].
@@ -247,6 +251,7 @@ class DirectRadarOdometry {
     map_.reset();
     recent_velocity_.clear();
     history_.clear();
+    direction_ = 0;
     frame_index_ = 0;
   }
 
@@ -263,13 +268,19 @@ class DirectRadarOdometry {
            std::string("odometry: the scan is from ") + scan.sensor.name + " with " +
                std::to_string(scan.bins()) + " bins, the odometry was made for " + sensor_.name +
                " with " + std::to_string(sensor_.bins));
+    // Sizes, finite intensities, increasing times, encoder range; then the constants of (U1).
+    scan.validate("odometry scan");
+    std::vector<AzimuthConstants<Scalar>> azimuths =
+        azimuth_constants<Scalar>(scan, doppler_options_);
     OdometryFrame frame;
     frame.index = frame_index_;
     frame.start_us = scan.time_us.front();
     frame.time_us = scan.name_time(sensor_.naming);
-    // Constants of (U1) first: they check the azimuth times and chirp flags.
-    std::vector<AzimuthConstants<Scalar>> azimuths =
-        azimuth_constants<Scalar>(scan, doppler_options_);
+    if (scan.azimuths() < sensor_.azimuths) {
+      frame.flags |= kLostAzimuths;
+      add_message(frame, std::to_string(sensor_.azimuths - scan.azimuths()) +
+                             " azimuths missing from the scan");
+    }
 
     // 1. preprocessing
     preprocess_scan(cast_scan(scan), preprocess_options_, pre_);
@@ -448,11 +459,16 @@ class DirectRadarOdometry {
                        recent_speed < options_.stationary_speed_mps &&
                        frame.velocity.norm() < options_.stationary_speed_mps &&
                        std::abs(frame.yaw_rate) < options_.zero_velocity_max_yaw_rate;
-    if (!first && std::abs(previous_.velocity.x()) > 0.1 && std::abs(frame.velocity.x()) > 0.1 &&
-        (previous_.velocity.x() > 0) != (frame.velocity.x() > 0)) {
-      frame.flags |= kReversal;
-      add_message(frame, "forward velocity changed sign (" + fmt(previous_.velocity.x()) + " -> " +
-                             fmt(frame.velocity.x()) + " m/s)");
+    // A reversal: moving clearly (|v_x| > reversal_speed) against the last clear direction, so
+    // that the scatter of a radar standing still is never one.
+    if (!frame.failed() && std::abs(frame.velocity.x()) > options_.reversal_speed_mps) {
+      const int direction = frame.velocity.x() > 0 ? 1 : -1;
+      if (direction_ != 0 && direction != direction_) {
+        frame.flags |= kReversal;
+        add_message(frame, std::string("driving ") + (direction > 0 ? "forwards" : "backwards") +
+                               " now (v_x " + fmt(frame.velocity.x()) + " m/s)");
+      }
+      direction_ = direction;
     }
 
     // 7. poses at the report time
@@ -634,6 +650,7 @@ class DirectRadarOdometry {
     double yaw_rate;
   };
   std::vector<HistoryEntry> history_;  // the last three solved scans, for (A1)
+  int direction_ = 0;                  // sign of the last clearly non-zero v_x, for kReversal
   SE2<double> T_map_first_report_;
   int frame_index_ = 0;
 };
