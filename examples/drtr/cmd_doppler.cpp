@@ -36,7 +36,7 @@ void add_doppler_command(CLI::App& app, Context& context) {
       "mapping a recording needs is the one that gives vx > 0 on a scan taken driving forward at a\n"
       "few m/s. A (nearly) stationary scan cannot tell: the Boreas-RT RAS6 test frame gives\n"
       "v = (+0.03, -0.22) m/s with +1 and (-0.03, +0.22) with -1, a forward speed below the\n"
-      "single-frame noise (about 0.1-0.2 m/s).");
+      "single-frame noise (about 0.06 m/s per component).");
   cmd->add_option("SCAN", args->scan, "polar PNG scan (Boreas/Oxford convention)")->required();
   cmd->add_option("--sensor", args->sensor,
                   "sensor model (RAS6, RAS3, CIR204-H, CTS350-X); default: inferred from the width");
