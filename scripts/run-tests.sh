@@ -17,7 +17,10 @@ cmake --build build/release -j "$jobs"
 ctest --test-dir build/release --output-on-failure -j "$jobs"
 
 echo "== drtr: AddressSanitizer + UBSan build and tests"
+# -O1: with the sanitizers' instrumentation -O2 compiles the template-heavy tests 40 % slower
+# and gains little at run time; -g1 keeps file:line in the reports.
 cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DDRTR_SANITIZE=ON \
+      "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG" \
       -DDRTR_BUILD_TESTS=ON -DDRTR_BUILD_EXAMPLES=ON -DDRTR_BUILD_BENCHMARKS=OFF \
       -DDRTR_INSTALL=OFF -DDRTR_WERROR=ON -DDRTR_REQUIRE_DATA=ON >/dev/null
 cmake --build build/asan -j "$jobs"
