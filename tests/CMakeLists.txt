@@ -24,7 +24,8 @@ set(DRTR_ALL_TEST_SOURCES
   test_doppler_term.cpp
   test_eval.cpp
   test_dro.cpp
-  test_dro_pipeline.cpp)
+  test_dro_pipeline.cpp
+  test_map.cpp)
 if(DRTR_BUILD_EXAMPLES)
   list(APPEND DRTR_ALL_TEST_SOURCES test_cli.cpp test_sim_sequence.cpp)  # run the drtr program
 endif()

@@ -44,3 +44,5 @@
 #include "drtr/odometry/odometry_problem.hpp"
 #include "drtr/odometry/odometry_solver.hpp"
 #include "drtr/odometry/direct_radar_odometry.hpp"
+#include "drtr/map/similarity.hpp"
+#include "drtr/map/submap_policy.hpp"
