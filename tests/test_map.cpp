@@ -7,12 +7,21 @@
 
 #include <cmath>
 #include <limits>
+#include <map>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include "drtr/core/error.hpp"
 #include "drtr/core/se2.hpp"
 #include "drtr/map/similarity.hpp"
 #include "drtr/map/submap_policy.hpp"
+#include "drtr/map/voxel_submap.hpp"
+#include "drtr/io/polar_png.hpp"
+#include "drtr/odometry/preprocessing.hpp"
+#include "drtr/odometry/smoothed_scan.hpp"
+#include "drtr/odometry/undistortion.hpp"
+#include "test_data.hpp"
 #include "drtr/sim/random.hpp"
 
 namespace drtr {
@@ -175,6 +184,132 @@ TEST(SubmapPolicy, SimilarityPolicyOnAScoreStream) {
   EXPECT_TRUE(policy.should_create(std::nan("")));
   EXPECT_THROW(SimilarityPolicy(SimilarityPolicy::Options{0.0}), Error);
   EXPECT_THROW(SimilarityPolicy(SimilarityPolicy::Options{1.5}), Error);
+}
+
+// The real RAS6 frame inserted into a local map at the identity: the map every voxel test reads.
+const SmoothedScanf& real_map() {
+  static const SmoothedScanf map = [] {
+    const ScanImagef scan = read_polar_png(test::real_ras6_frame());
+    const PreprocessedScan<float> pre = preprocess_scan(scan);
+    SmoothedScanf m;
+    m.insert(pre, Undistortion<float>(azimuth_constants<float>(scan)), SE2f(),
+             scan.sensor.range_resolution, scan.sensor.range_offset);
+    return m;
+  }();
+  return map;
+}
+
+// (V1): each voxel is the mean of the smoothed scan over its square; compared with the mean of
+// the map's own 0.1 m pixels strictly inside the square (an independent discretisation of the
+// same mean).
+TEST(VoxelSubmap, VoxelsAreMeansOfTheSmoothedScanOverTheirSquares) {
+  DRTR_REQUIRE_FILE(test::real_ras6_frame());
+  const SmoothedScanf& map = real_map();
+  const VoxelSubmap s = VoxelSubmap::from_smoothed_scan(map, SE2d(), VoxelSubmapOptions::on_road());
+  ASSERT_GT(s.voxels().size(), 500u);
+  const ImageX<float> m = map.map_image();
+  const CartesianGrid<float> grid = map.window_grid();
+  const Eigen::Vector2f c = map.window_centre();
+  double worst = 0;
+  for (std::size_t n = 0; n < s.voxels().size(); n += 37) {
+    const Voxel& v = s.voxels()[n];
+    const Eigen::Vector2d centre = s.centre(v);
+    EXPECT_LE(centre.norm(), 70.0 + 1e-9);
+    EXPECT_GT(v.intensity, 0.0f);
+    EXPECT_LE(v.intensity, 1.0f);
+    double sum = 0;
+    int count = 0;
+    for (int i = 0; i < m.rows(); ++i)
+      for (int j = 0; j < m.cols(); ++j) {
+        const Eigen::Vector2d p = (c + grid.point(static_cast<float>(i), static_cast<float>(j))).cast<double>();
+        if (std::abs(p.x() - centre.x()) < 0.5 && std::abs(p.y() - centre.y()) < 0.5) {
+          sum += m(i, j);
+          ++count;
+        }
+      }
+    ASSERT_EQ(count, 81);  // pixel centres on the square's edges (+-0.5 m) are left out
+    worst = std::max(worst, std::abs(sum / count - v.intensity));
+  }
+  EXPECT_LT(worst, 0.03);
+  // Off-road voxels are half the size: more of them, and the same integral of the map (mean x
+  // area summed over the voxels) up to the voxels dropped at the disc's edge.
+  const VoxelSubmap fine = VoxelSubmap::from_smoothed_scan(map, SE2d(), VoxelSubmapOptions::off_road());
+  EXPECT_GT(fine.voxels().size(), 2 * s.voxels().size());
+  double coarse_integral = 0, fine_integral = 0;
+  for (const Voxel& v : s.voxels()) coarse_integral += v.intensity * 1.0;
+  for (const Voxel& v : fine.voxels()) fine_integral += v.intensity * 0.25;
+  EXPECT_NEAR(fine_integral, coarse_integral, 0.03 * coarse_integral);
+}
+
+// A radar 5 m further forward (a whole number of voxels) sees the same voxels, 5 rows on.
+TEST(VoxelSubmap, TheGridFollowsTheRadarPose) {
+  DRTR_REQUIRE_FILE(test::real_ras6_frame());
+  const VoxelSubmap at_origin = VoxelSubmap::from_smoothed_scan(real_map(), SE2d());
+  const VoxelSubmap ahead = VoxelSubmap::from_smoothed_scan(real_map(), SE2d(0.0, Eigen::Vector2d(5, 0)));
+  std::map<std::pair<int, int>, float> by_index;
+  for (const Voxel& v : at_origin.voxels()) by_index[{v.i, v.j}] = v.intensity;
+  int matched = 0;
+  for (const Voxel& v : ahead.voxels()) {
+    const auto it = by_index.find({v.i - 5, v.j});  // x = -i nu: 5 m forward is i - 5
+    if (it == by_index.end()) continue;
+    EXPECT_NEAR(v.intensity, it->second, 1e-6f);
+    ++matched;
+  }
+  EXPECT_GT(matched, 400);
+}
+
+TEST(VoxelSubmap, EncodingRoundTripsAndReportsItsBytes) {
+  DRTR_REQUIRE_FILE(test::real_ras6_frame());
+  const VoxelSubmap s = VoxelSubmap::from_smoothed_scan(real_map(), SE2d());
+  const std::vector<std::uint8_t> bytes = s.encode();
+  EXPECT_EQ(bytes.size(), s.encoded_bytes());
+  EXPECT_EQ(bytes.size(), VoxelSubmap::kHeaderBytes + 6 * s.voxels().size() + 8);
+  const VoxelSubmap back = VoxelSubmap::decode(bytes);
+  ASSERT_EQ(back.voxels().size(), s.voxels().size());
+  EXPECT_EQ(back.voxel_size(), s.voxel_size());
+  EXPECT_EQ(back.half(), s.half());
+  float scale = 0;
+  for (const Voxel& v : s.voxels()) scale = std::max(scale, v.intensity);
+  for (std::size_t n = 0; n < s.voxels().size(); ++n) {
+    EXPECT_EQ(back.voxels()[n].i, s.voxels()[n].i);
+    EXPECT_EQ(back.voxels()[n].j, s.voxels()[n].j);
+    EXPECT_NEAR(back.voxels()[n].intensity, s.voxels()[n].intensity, 0.5 * scale / 65535 + 1e-7);
+  }
+  EXPECT_EQ(back.encode(), bytes);  // decoding is exact on what was stored
+}
+
+TEST(VoxelSubmap, DamagedBytesAreRefusedWithTheirProblem) {
+  DRTR_REQUIRE_FILE(test::real_ras6_frame());
+  const std::vector<std::uint8_t> good = VoxelSubmap::from_smoothed_scan(real_map(), SE2d()).encode();
+  auto refused = [](std::vector<std::uint8_t> bytes, ErrorCode code, const std::string& part) {
+    try {
+      VoxelSubmap::decode(bytes, "sub.bin");
+      ADD_FAILURE() << "accepted: " << part;
+    } catch (const Error& e) {
+      EXPECT_EQ(e.code(), code) << e.what();
+      EXPECT_NE(std::string(e.what()).find(part), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("sub.bin"), std::string::npos) << e.what();
+    }
+  };
+  refused({}, ErrorCode::kTruncated, "shorter than a submap header");
+  refused(std::vector<std::uint8_t>(good.begin(), good.begin() + 47), ErrorCode::kTruncated, "bytes");
+  refused(std::vector<std::uint8_t>(good.begin(), good.end() - 1), ErrorCode::kTruncated, "voxels need");
+  auto bad_magic = good;
+  bad_magic[0] = 'X';
+  refused(bad_magic, ErrorCode::kFormat, "not a drtr voxel submap");
+  auto bad_version = good;
+  bad_version[8] = 2;
+  refused(bad_version, ErrorCode::kFormat, "version 2");
+  auto flipped = good;
+  flipped[good.size() / 2] ^= 0x10;
+  refused(flipped, ErrorCode::kFormat, "checksum");
+  auto longer = good;
+  longer.push_back(0);
+  refused(longer, ErrorCode::kFormat, "voxels need");
+  VoxelSubmapOptions bad;
+  bad.voxel_m = 0;
+  EXPECT_THROW(VoxelSubmap::from_smoothed_scan(real_map(), SE2d(), bad), Error);
+  EXPECT_THROW(VoxelSubmap::from_smoothed_scan(real_map(), SE2d(std::nan(""), Eigen::Vector2d::Zero())), Error);
 }
 
 }  // namespace

@@ -46,3 +46,4 @@
 #include "drtr/odometry/direct_radar_odometry.hpp"
 #include "drtr/map/similarity.hpp"
 #include "drtr/map/submap_policy.hpp"
+#include "drtr/map/voxel_submap.hpp"
