@@ -385,9 +385,7 @@ class DirectRadarOdometry {
       SolverSummary summary = run_solver(problem, x0);
       frame.iterations += summary.iterations;
       frame.solver_status = summary.status;
-      int inside = 0;
-      h->set_state(to_v(summary.x), static_cast<Scalar>(summary.x[2]));
-      objective_.value(*h, map_, T_map_start_s, &inside);
+      const int inside = summary.pixels_inside;  // of the solution's own evaluation
       const double max_change = options_.max_acceleration_mps2 * period_s;
       auto too_fast = [&](const Eigen::Vector3d& xs) {
         return (xs.head<2>() - previous_.velocity).norm() > max_change;

@@ -64,6 +64,7 @@ struct SolverSummary {
   double value = 0;                             ///< J(x)
   int iterations = 0;                           ///< objective evaluations (reference) / steps (Newton)
   int evaluations = 0;                          ///< objective evaluations of any kind
+  int pixels_inside = 0;                        ///< ObjectiveDerivatives::pixels_inside at x
 };
 
 /// Reference normalised gradient ascent, (R1)-(R3). Defaults are the published values.
@@ -173,6 +174,7 @@ SolverSummary solve_gradient_ascent(Problem& problem, const Eigen::Vector3d& x0,
     }
   }
   s.value = best.value;
+  s.pixels_inside = best.pixels_inside;
   return s;
 }
 
@@ -265,6 +267,7 @@ SolverSummary solve_newton(Problem& problem, const Eigen::Vector3d& x0,
     if (s.status == SolverStatus::kConverged) break;
   }
   s.value = model.value;
+  s.pixels_inside = model.pixels_inside;
   if (!std::isfinite(s.value)) s.status = SolverStatus::kNumericalFailure;
   return s;
 }
