@@ -11,6 +11,7 @@
 
 #include "commands.hpp"
 #include "progress.hpp"
+#include "sequence_input.hpp"
 #include "drtr/eval/odometry_drift.hpp"
 #include "drtr/io/atomic_file.hpp"
 #include "drtr/io/boreas_sequence.hpp"
@@ -32,16 +33,6 @@ struct OdometryArgs {
   long frames = 0;
 };
 
-nlohmann::json stage_stats(std::vector<double> ms) {
-  if (ms.empty()) return nullptr;
-  std::sort(ms.begin(), ms.end());
-  double sum = 0;
-  for (double v : ms) sum += v;
-  auto at = [&](double q) { return ms[static_cast<std::size_t>(q * (ms.size() - 1) + 0.5)]; };
-  return {{"mean_ms", sum / ms.size()}, {"median_ms", at(0.5)}, {"p95_ms", at(0.95)},
-          {"max_ms", ms.back()}};
-}
-
 nlohmann::json flag_names(unsigned flags) {
   nlohmann::json names = nlohmann::json::array();
   const std::pair<FrameFlag, const char*> all[] = {
@@ -61,14 +52,8 @@ void run(const OdometryArgs& a, Context& context) {
   const std::size_t count =
       a.frames > 0 ? std::min<std::size_t>(seq.size(), static_cast<std::size_t>(a.frames)) : seq.size();
 
-  std::vector<GyroSample> gyro;
-  std::string gyro_source = "none";
-  if (!a.no_gyro && seq.has_gyro()) {
-    const ImuReadResult imu = seq.has_dmu_imu() ? read_dmu_imu(seq.dmu_imu_path(), seq.dmu_calib_path())
-                                                : read_applanix_imu(seq.applanix_imu_path());
-    gyro = imu.samples;
-    gyro_source = imu.path;
-  }
+  const SequenceGyro sequence_gyro = read_sequence_gyro(seq, a.no_gyro);
+  const std::vector<GyroSample>& gyro = sequence_gyro.samples;
 
   DirectRadarOdometryOptions options;
   options.solver = a.solver == "reference" ? OdometrySolverKind::kGradientAscent
@@ -111,7 +96,7 @@ void run(const OdometryArgs& a, Context& context) {
   report["flagged_frames"] = flagged;
   report["solver"] = a.solver;
   report["mean_iterations"] = count ? static_cast<double>(iterations) / count : 0.0;
-  report["gyro"] = {{"source", gyro_source},
+  report["gyro"] = {{"source", sequence_gyro.source},
                     {"samples", gyro.size()},
                     {"bias_rad_s", dro->gyro_bias().bias()},
                     {"bias_initialised", dro->gyro_bias().initialised()}};
@@ -138,9 +123,7 @@ void run(const OdometryArgs& a, Context& context) {
         {"end_position_error_m", end_error.translation().norm()},
         {"end_heading_error_deg", end_error.angle() * 180.0 / M_PI}};
   }
-  const std::string text = report.dump(2) + "\n";
-  if (!a.report.empty()) write_file_atomically(a.report, text);
-  std::cout << text;
+  emit_report(report, a.report);
   context.exit_code = 0;
 }
 

@@ -15,5 +15,6 @@ void add_convert_command(CLI::App& app, Context& context);
 void add_simulate_command(CLI::App& app, Context& context);
 void add_doppler_command(CLI::App& app, Context& context);
 void add_odometry_command(CLI::App& app, Context& context);
+void add_teach_command(CLI::App& app, Context& context);
 
 }  // namespace drtr::cli

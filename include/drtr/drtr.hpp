@@ -47,3 +47,6 @@
 #include "drtr/map/similarity.hpp"
 #include "drtr/map/submap_policy.hpp"
 #include "drtr/map/voxel_submap.hpp"
+#include "drtr/map/topometric_map.hpp"
+#include "drtr/map/teach_map_builder.hpp"
+#include "drtr/io/map_directory.hpp"

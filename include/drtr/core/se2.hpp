@@ -76,9 +76,15 @@ class SE2 {
     return SE2(atan2(m(1, 0) - m(0, 1), m(0, 0) + m(1, 1)), Point(m(0, 2), m(1, 2)));
   }
 
-  /// The pose with rotation z / |z| and translation t [m]. Precondition: z != 0.
+  /// The pose with rotation z / |z| and translation t [m]. Precondition: z != 0. A z that is
+  /// already of unit length to rounding (|z|^2 within 4 epsilon of 1) is kept bit for bit, so
+  /// that a stored pose reads back exactly.
   static SE2 from_unit_complex(const UnitComplex& z, const Point& t) {
-    return SE2(z / z.norm(), t, RawTag{});
+    using std::abs;
+    using std::sqrt;
+    const Scalar n2 = z.squaredNorm();
+    if (abs(n2 - Scalar(1)) <= Scalar(4) * Eigen::NumTraits<Scalar>::epsilon()) return SE2(z, t, RawTag{});
+    return SE2(z / sqrt(n2), t, RawTag{});
   }
 
   Matrix3 matrix() const {

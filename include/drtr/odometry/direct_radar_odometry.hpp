@@ -242,7 +242,11 @@ class DirectRadarOdometry {
 
   const DirectRadarOdometryOptions& options() const { return options_; }
   const SensorParameters& sensor() const { return sensor_; }
+  /// The local map M (in the map frame: the first scan's start).
   const SmoothedScan<Scalar>& smoothed_scan() const { return map_; }
+  /// The first scan's report pose in the map frame: the radar of frame k is at
+  /// T_map_first() * frame.T_first_curr in smoothed_scan()'s frame.
+  const SE2<double>& T_map_first() const { return T_map_first_report_; }
   const GyroBiasEstimator& gyro_bias() const { return bias_; }
   int frames() const { return frame_index_; }
 

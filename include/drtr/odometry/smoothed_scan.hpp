@@ -502,11 +502,96 @@ class SmoothedScan {
     return scale_ * (a + u * (c - a));
   }
 
+  /// M at true scale, bilinear exactly as map_value(), on a regular lattice of map points of any
+  /// orientation: out(r, c) = M(origin + r step_r + c step_c) [m] for the size `out` already has
+  /// (0 outside the window). The fractional window pixel of each point is computed in double,
+  /// affine in (r, c), so the lattice costs no SE2 product per point and no rounding accumulates;
+  /// it differs from map_value() at the same points only by the latter's float rounding of the
+  /// point. The sampling of map/voxel_submap.hpp (V1). No allocation.
+  void map_lattice(const Eigen::Vector2d& origin, const Eigen::Vector2d& step_r,
+                   const Eigen::Vector2d& step_c, ImageX<Scalar>& out) const {
+    // Window pixel of map point p: fi = half - (p_x - centre_x) / res, fj = half + (p_y - centre_y) / res.
+    const double inv_res = 1.0 / static_cast<double>(res_);
+    const double fi0 = half_ - (origin[0] - static_cast<double>(centre_x_)) * inv_res;
+    const double fj0 = half_ + (origin[1] - static_cast<double>(centre_y_)) * inv_res;
+    const double di_r = -step_r[0] * inv_res, dj_r = step_r[1] * inv_res;
+    const double di_c = -step_c[0] * inv_res, dj_c = step_c[1] * inv_res;
+    const double last = size_ - 1;
+    for (Eigen::Index r = 0; r < out.rows(); ++r) {  // ImageX is row-major: c along memory
+      const double fi_r = fi0 + static_cast<double>(r) * di_r, fj_r = fj0 + static_cast<double>(r) * dj_r;
+      Scalar* o = out.row(r).data();
+      for (Eigen::Index c = 0; c < out.cols(); ++c) {
+        const double fi = fi_r + static_cast<double>(c) * di_c, fj = fj_r + static_cast<double>(c) * dj_c;
+        if (!(fi >= 0 && fi <= last && fj >= 0 && fj <= last)) {
+          o[c] = Scalar(0);
+          continue;
+        }
+        const int i0 = std::min(static_cast<int>(fi), size_ - 2);
+        const int j0 = std::min(static_cast<int>(fj), size_ - 2);
+        const Scalar u = static_cast<Scalar>(fi - i0), v = static_cast<Scalar>(fj - j0);
+        const Scalar* m = map_.data() + index(i0, j0);
+        const Scalar a = m[0] + v * (m[1] - m[0]);
+        const Scalar b = m[stride_] + v * (m[stride_ + 1] - m[stride_]);
+        o[c] = scale_ * (a + u * (b - a));
+      }
+    }
+  }
+
   /// M of the stored window at true scale; pixel (i, j) is at the map point
   /// window_centre() + window_grid().point(i, j).
   ImageX<Scalar> map_image() const { return copy_window(map_); }
   /// Mbar of the stored window at true scale, same pixels as map_image().
   ImageX<Scalar> blurred_image() const { return copy_window(blur_); }
+  /// M at true scale over a square patch of (2 half + 1)^2 pixels aligned with the window's
+  /// grid, each the mean of factor x factor window pixels (factor 2: the reduction of
+  /// map/similarity.hpp (SIM2)), placed so that the centre of patch pixel (half, half) is the
+  /// nearest such point to p_map; window pixels outside the window count as 0. *patch_centre:
+  /// that centre [m] in the map frame (patch pixel (r, c) at patch_centre + (-(r - half),
+  /// (c - half)) factor res). Throws Error(kInvalidArgument) for half < 0, factor < 1, a
+  /// non-finite p_map.
+  ImageX<Scalar> map_patch(const Vector2& p_map, int half, int factor, Vector2* patch_centre) const {
+    ensure(half >= 0 && factor >= 1 && p_map.allFinite(), ErrorCode::kInvalidArgument,
+           "map patch: half >= 0, factor >= 1 and a finite centre");
+    const double offset = 0.5 * (factor - 1);  // window-index offset of a patch pixel's centre
+    const double fi = half_ - (static_cast<double>(p_map[0]) - centre_x_) / options_.resolution_m;
+    const double fj = half_ + (static_cast<double>(p_map[1]) - centre_y_) / options_.resolution_m;
+    const long ci = std::lround(fi - offset), cj = std::lround(fj - offset);
+    const long i0 = ci - static_cast<long>(factor) * half, j0 = cj - static_cast<long>(factor) * half;
+    if (patch_centre)
+      *patch_centre = Vector2(static_cast<Scalar>(centre_x_ - (ci + offset - half_) * options_.resolution_m),
+                              static_cast<Scalar>(centre_y_ + (cj + offset - half_) * options_.resolution_m));
+    const int n = 2 * half + 1;
+    const Scalar w = scale_ / static_cast<Scalar>(factor * factor);
+    // Patch row r: the sum of its factor window rows into `sum` (sum[j - j0], 0 outside the
+    // window), then each pixel the sum of its factor consecutive entries.
+    const long width = static_cast<long>(factor) * n;
+    const long j_lo = std::max(0L, j0), j_hi = std::min(static_cast<long>(size_) - 1, j0 + width - 1);
+    if (j_lo > j_hi) return ImageX<Scalar>::Zero(n, n);
+    ImageX<Scalar> out(n, n);
+    std::vector<Scalar> sum(static_cast<std::size_t>(width));
+    for (int r = 0; r < n; ++r) {
+      const long i_lo = std::max(0L, i0 + static_cast<long>(factor) * r);
+      const long i_hi = std::min(static_cast<long>(size_) - 1, i0 + static_cast<long>(factor) * (r + 1) - 1);
+      if (i_lo > i_hi) {
+        out.row(r).setZero();
+        continue;
+      }
+      std::fill(sum.begin(), sum.end(), Scalar(0));
+      Scalar* s = sum.data() + (j_lo - j0);
+      const long len = j_hi - j_lo + 1;
+      for (long i = i_lo; i <= i_hi; ++i) {
+        const Scalar* row = map_.data() + index(static_cast<int>(i), static_cast<int>(j_lo));
+        for (long j = 0; j < len; ++j) s[j] += row[j];
+      }
+      for (int c = 0; c < n; ++c) {
+        const Scalar* block = sum.data() + static_cast<std::ptrdiff_t>(factor) * c;
+        Scalar v = block[0];
+        for (int b = 1; b < factor; ++b) v += block[b];
+        out(r, c) = w * v;
+      }
+    }
+    return out;
+  }
   /// [m] map-frame point of the window's centre pixel (half, half).
   Vector2 window_centre() const { return Vector2(centre_x_, centre_y_); }
   /// The window's grid (resolution, half).

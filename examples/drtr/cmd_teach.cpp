@@ -1,0 +1,205 @@
+// drtr teach SEQ --map MAPDIR [--policy similarity --tau T | --policy distance --spacing M
+//   --angle DEG] [--voxel M]: teach (ALGORITHMS.md section 3) over a Boreas-layout sequence. DRO on
+// every scan; the selected policy decides where a smoothed scan becomes a voxel submap; the
+// topometric map is saved atomically to MAPDIR (io/map_directory.hpp). Prints a summary (frames,
+// submaps, bytes, path length) and the JSON report, and draws the taught path with the submap
+// locations over the accumulated radar map (MAPDIR/teach.png unless --figure / --no-figure).
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <memory>
+
+#include "commands.hpp"
+#include "figure.hpp"
+#include "progress.hpp"
+#include "sequence_input.hpp"
+#include "drtr/io/atomic_file.hpp"
+#include "drtr/io/boreas_sequence.hpp"
+#include "drtr/io/map_directory.hpp"
+#include "drtr/map/teach_map_builder.hpp"
+#include "drtr/odometry/direct_radar_odometry.hpp"
+
+namespace drtr::cli {
+
+namespace {
+
+struct TeachArgs {
+  std::string sequence;
+  std::string map;
+  std::string policy = "similarity";
+  double tau = SimilarityPolicy::Options{}.tau;
+  double spacing = DistancePolicy::Options{}.spacing_m;
+  double angle = DistancePolicy::Options{}.angle_deg;
+  double voxel = 0;  // 0: by sensor
+  std::string sensor;
+  bool no_gyro = false;
+  long frames = 0;
+  std::string report;
+  std::string figure;
+  bool no_figure = false;
+};
+
+/// The submaps placed at their vertices, fused by maximum into one image (rows along y, columns
+/// along x of the map frame), beside the taught path and the vertex poses.
+void write_figure(const std::string& path, const TopometricMap& map, const std::vector<SE2d>& path_poses,
+                  const std::string& title) {
+  Eigen::Vector2d lo(1e300, 1e300), hi(-1e300, -1e300);
+  for (const SE2d& T : path_poses) {
+    lo = lo.cwiseMin(T.translation());
+    hi = hi.cwiseMax(T.translation());
+  }
+  const double margin = 40.0;
+  lo -= Eigen::Vector2d(margin, margin);
+  hi += Eigen::Vector2d(margin, margin);
+  const double res = std::max({0.25, (hi.x() - lo.x()) / 1500.0, (hi.y() - lo.y()) / 1500.0});
+  const int cols = static_cast<int>(std::ceil((hi.x() - lo.x()) / res));
+  const int rows = static_cast<int>(std::ceil((hi.y() - lo.y()) / res));
+  ImageX<float> image = ImageX<float>::Zero(rows, cols);
+  for (const MapVertex& v : map.vertices()) {
+    const int side = std::max(1, static_cast<int>(std::lround(v.submap.voxel_size() / res)));
+    for (const Voxel& voxel : v.submap.voxels()) {  // each voxel as a square of its size
+      const Eigen::Vector2d p = v.T_map_vertex * v.submap.centre(voxel);
+      const int c0 = static_cast<int>((p.x() - lo.x()) / res) - side / 2;
+      const int r0 = static_cast<int>((p.y() - lo.y()) / res) - side / 2;
+      for (int r = std::max(0, r0); r < std::min(rows, r0 + side); ++r)
+        for (int c = std::max(0, c0); c < std::min(cols, c0 + side); ++c)
+          image(r, c) = std::max(image(r, c), voxel.intensity);
+    }
+  }
+  Figure fig(1200, 1000);
+  fig.title(20, 30, title);
+  MapView view(fig, 20, 50, 1160, 900, lo, hi);
+  const Eigen::Vector2d s0 = view.screen(lo), s1 = view.screen(hi);
+  const float top = image.size() ? std::max(1e-6f, image.maxCoeff()) : 1.0f;
+  fig.image(image, s0.x(), s0.y(), s1.x() - s0.x(), s1.y() - s0.y(), 0.0f, top, 0.5);
+  std::vector<Eigen::Vector2d> points;
+  for (const SE2d& T : path_poses) points.push_back(T.translation());
+  view.polyline(points, Rgb{0.1, 0.6, 1.0}, 2.0);
+  for (const MapVertex& v : map.vertices())
+    view.pose(v.T_map_vertex.translation(), v.T_map_vertex.angle(), 4.0, Rgb{1.0, 0.3, 0.1});
+  fig.text(20, 975, "map frame (the first teach scan), x right, y down: accumulated radar map of the "
+                    "submaps, taught path (blue), submaps (orange)");
+  fig.save(path);
+}
+
+void run(const TeachArgs& a, Context& context) {
+  check_map_destination(a.map);
+  const BoreasSequence seq = BoreasSequence::open(a.sequence);
+  PolarPngReadOptions read_options;
+  if (!a.sensor.empty()) read_options.sensor = sensor_by_name(a.sensor);
+  const std::size_t count =
+      a.frames > 0 ? std::min<std::size_t>(seq.size(), static_cast<std::size_t>(a.frames)) : seq.size();
+  ensure(count > 0, ErrorCode::kMissing, a.sequence + ": the sequence has no scans");
+  const SequenceGyro gyro = read_sequence_gyro(seq, a.no_gyro);
+
+  TeachOptions options;
+  options.policy = a.policy == "distance" ? SubmapPolicyKind::kDistance : SubmapPolicyKind::kSimilarity;
+  options.similarity.tau = a.tau;
+  options.distance.spacing_m = a.spacing;
+  options.distance.angle_deg = a.angle;
+
+  std::unique_ptr<DirectRadarOdometry<float>> dro;
+  std::unique_ptr<TeachMapBuilder<float>> teach;
+  std::vector<SE2d> poses;
+  std::vector<double> t_odometry, t_teach;
+  long failures = 0;
+  ProgressBar progress("teach", static_cast<long>(count));
+  for (std::size_t i = 0; i < count; ++i) {
+    const ScanImagef scan = seq.read_scan(i, read_options);
+    if (!dro) {
+      dro = std::make_unique<DirectRadarOdometry<float>>(scan.sensor);
+      const bool off_road = std::string(scan.sensor.name) == RAS3::kName;
+      options.voxel = off_road ? VoxelSubmapOptions::off_road() : VoxelSubmapOptions::on_road();
+      if (a.voxel > 0) options.voxel.voxel_m = a.voxel;
+      teach = std::make_unique<TeachMapBuilder<float>>(scan.sensor.name, options);
+      teach->map().attributes()["sequence"] = seq.root();
+    }
+    const OdometryFrame f = dro->process(scan, gyro.samples.empty() ? nullptr : &gyro.samples);
+    const auto t0 = std::chrono::steady_clock::now();
+    teach->add_frame(f, *dro);
+    t_teach.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    t_odometry.push_back(f.timings.total_ms);
+    poses.push_back(f.T_first_curr);
+    if (f.failed()) ++failures;
+    progress.update(static_cast<long>(i + 1));
+  }
+  progress.finish();
+  const TopometricMap& map = teach->map();
+  save_map(map, a.map);
+
+  const std::size_t bytes = map.submap_bytes();
+  nlohmann::json report;
+  report["sequence"] = seq.root();
+  report["map"] = a.map;
+  report["sensor"] = map.sensor();
+  report["frames"] = count;
+  report["odometry_failures"] = failures;
+  report["policy"] = to_string(options.policy);
+  if (options.policy == SubmapPolicyKind::kSimilarity)
+    report["tau"] = options.similarity.tau;
+  else
+    report["spacing_m"] = options.distance.spacing_m, report["angle_deg"] = options.distance.angle_deg;
+  report["voxel_m"] = options.voxel.voxel_m;
+  report["submaps"] = map.size();
+  report["submap_bytes"] = bytes;
+  report["bytes_per_submap"] = map.size() ? static_cast<double>(bytes) / map.size() : 0.0;
+  report["path_length_m"] = map.path_length();
+  report["timing"] = {{"odometry", stage_stats(t_odometry)}, {"teach", stage_stats(t_teach)}};
+  if (!a.no_figure) {
+    const std::string figure = a.figure.empty() ? a.map + "/teach.png" : a.figure;
+    write_figure(figure, map, poses,
+                 "drtr teach: " + std::to_string(map.size()) + " submaps (" + to_string(options.policy) +
+                     " policy) over " + std::to_string(static_cast<int>(std::lround(map.path_length()))) + " m, " +
+                     map.sensor());
+    report["figure"] = figure;
+  }
+  std::fprintf(stderr, "teach: %zu frames, %d submaps, %zu bytes (%.0f per submap), path %.1f m -> %s\n",
+               count, map.size(), bytes, map.size() ? static_cast<double>(bytes) / map.size() : 0.0,
+               map.path_length(), a.map.c_str());
+  emit_report(report, a.report);
+  context.exit_code = 0;
+}
+
+}  // namespace
+
+void add_teach_command(CLI::App& app, Context& context) {
+  auto a = std::make_shared<TeachArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "teach", "Teach: build a topometric map of submaps from a Boreas-layout sequence");
+  cmd->add_option("SEQ", a->sequence, "sequence folder (radar/<t>.png, optional applanix/)")->required();
+  cmd->add_option("--map", a->map, "map folder to write (absent, empty, or a drtr map to replace)")
+      ->required();
+  cmd->add_option("--policy", a->policy, "where submaps go: similarity (DRT&R) or distance (RT&R)")
+      ->check(CLI::IsMember({"similarity", "distance"}))
+      ->capture_default_str();
+  cmd->add_option("--tau", a->tau, "similarity policy: a submap when the score falls below tau")
+      ->check(CLI::Range(1e-6, 1.0))
+      ->capture_default_str();
+  cmd->add_option("--spacing", a->spacing, "distance policy: a submap every M metres")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->add_option("--angle", a->angle, "distance policy: ... or every DEG degrees of turn")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->add_option("--voxel", a->voxel, "voxel size nu [m] (default 1.0, 0.5 for the off-road RAS3)")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--sensor", a->sensor,
+                  "sensor model (RAS6, RAS3, CIR204-H, CTS350-X); default: from the PNG width");
+  cmd->add_flag("--no-gyro", a->no_gyro, "ignore the IMU: estimate the yaw rate per scan");
+  cmd->add_option("--frames", a->frames, "use only the first N scans (0: all)")->check(CLI::NonNegativeNumber);
+  cmd->add_option("--report", a->report, "also write the JSON report (printed anyway) here");
+  cmd->add_option("--figure", a->figure, "figure path (default MAPDIR/teach.png)");
+  cmd->add_flag("--no-figure", a->no_figure, "do not draw the figure");
+  cmd->callback([a, cmd, &context] {
+    if (a->policy == "similarity" && (cmd->count("--spacing") || cmd->count("--angle")))
+      throw CLI::ValidationError("--spacing/--angle", "apply to --policy distance only");
+    if (a->policy == "distance" && cmd->count("--tau"))
+      throw CLI::ValidationError("--tau", "applies to --policy similarity only");
+    run(*a, context);
+  });
+}
+
+}  // namespace drtr::cli

@@ -1,0 +1,52 @@
+// What the sequence-processing subcommands (odometry, teach) share: the gyro of a Boreas-layout
+// sequence, the statistics of per-frame stage times, and printing their reports.
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "drtr/core/gyro_sample.hpp"
+#include "drtr/io/atomic_file.hpp"
+#include "drtr/io/boreas_sequence.hpp"
+
+namespace drtr::cli {
+
+struct SequenceGyro {
+  std::vector<GyroSample> samples;  ///< empty: none (or --no-gyro)
+  std::string source = "none";      ///< the IMU file read
+};
+
+/// The sequence's gyro (the DMU when present, else the Applanix IMU), unless `no_gyro`.
+inline SequenceGyro read_sequence_gyro(const BoreasSequence& seq, bool no_gyro) {
+  SequenceGyro g;
+  if (no_gyro || !seq.has_gyro()) return g;
+  const ImuReadResult imu = seq.has_dmu_imu() ? read_dmu_imu(seq.dmu_imu_path(), seq.dmu_calib_path())
+                                              : read_applanix_imu(seq.applanix_imu_path());
+  g.samples = imu.samples;
+  g.source = imu.path;
+  return g;
+}
+
+/// Mean, median, 95th percentile and maximum of per-frame times [ms]; null when there are none.
+inline nlohmann::json stage_stats(std::vector<double> ms) {
+  if (ms.empty()) return nullptr;
+  std::sort(ms.begin(), ms.end());
+  double sum = 0;
+  for (double v : ms) sum += v;
+  auto at = [&](double q) { return ms[static_cast<std::size_t>(q * (ms.size() - 1) + 0.5)]; };
+  return {{"mean_ms", sum / ms.size()}, {"median_ms", at(0.5)}, {"p95_ms", at(0.95)},
+          {"max_ms", ms.back()}};
+}
+
+/// Prints the JSON report on stdout and, when `path` is set, writes it there atomically.
+inline void emit_report(const nlohmann::json& report, const std::string& path) {
+  const std::string text = report.dump(2) + "\n";
+  if (!path.empty()) write_file_atomically(path, text);
+  std::cout << text;
+}
+
+}  // namespace drtr::cli
