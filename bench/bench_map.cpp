@@ -124,15 +124,12 @@ const MapState& ras3_map() {
   return m;
 }
 
-// The similarity patch of teach (teach_map_builder.hpp make_patch, radius 70 m):
-// SmoothedScan::map_patch of 2 x 2 means (RAS6 701 x 701, RAS3 1401 x 1401) and the (SIM2) blur.
+// The similarity patch of teach (TeachMapBuilder::similarity_patch, radius 70 m, 0.2 m pixels):
+// SmoothedScan::map_patch of 2 x 2 (RAS6) or 4 x 4 (RAS3) means, 701 x 701, and the (SIM2) blur.
 drtr::SimilarityImage<float> patch(const MapState& m, const drtr::SE2<double>& T_map_radar,
                                    Eigen::Vector2f& centre) {
-  const drtr::SmoothedScan<float>& M = m.dro->smoothed_scan();
-  const double res = M.options().resolution_m;
-  const int half = static_cast<int>(std::lround(70.0 / (2 * res)));
-  const drtr::ImageX<float> reduced = M.map_patch(T_map_radar.translation().cast<float>(), half, 2, &centre);
-  return drtr::SimilarityImage<float>::from_half_resolution(reduced, 2 * res);
+  return drtr::TeachMapBuilder<float>::similarity_patch(m.dro->smoothed_scan(), T_map_radar,
+                                                        drtr::TeachOptions{}, &centre);
 }
 
 void similarity_patch(benchmark::State& state, const MapState& m) {

@@ -9,5 +9,6 @@ add_executable(drtr
   drtr/cmd_simulate.cpp
   drtr/cmd_doppler.cpp
   drtr/cmd_odometry.cpp
-  drtr/cmd_teach.cpp)
+  drtr/cmd_teach.cpp
+  drtr/cmd_repeat.cpp)
 target_link_libraries(drtr PRIVATE drtr::drtr drtr_project_options CLI11::CLI11 PkgConfig::CAIRO)

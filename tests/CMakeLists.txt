@@ -23,12 +23,14 @@ set(DRTR_ALL_TEST_SOURCES
   test_smoothed_scan.cpp
   test_doppler_term.cpp
   test_eval.cpp
+  test_localization_io.cpp
   test_dro.cpp
   test_dro_pipeline.cpp
   test_map.cpp
   test_map_sampling.cpp
   test_topometric_map.cpp
-  test_teach.cpp)
+  test_teach.cpp
+  test_localization.cpp)
 if(DRTR_BUILD_EXAMPLES)
   list(APPEND DRTR_ALL_TEST_SOURCES test_cli.cpp test_sim_sequence.cpp)  # run the drtr program
 endif()

@@ -201,8 +201,8 @@ TEST(MapSampling, TranslationScoreEqualsTheGeneralPath) {
   const SmoothedScanf& map = real_map();
   Eigen::Vector2f ci, cj;
   const double res = map.options().resolution_m;
-  const auto M_i = SimilarityImage<float>::from_half_resolution(map.map_patch(Eigen::Vector2f(12.3f, -5.6f), 175, 2, &ci), 2 * res);
-  const auto M_j = SimilarityImage<float>::from_half_resolution(map.map_patch(Eigen::Vector2f(14.1f, -4.9f), 175, 2, &cj), 2 * res);
+  const auto M_i = SimilarityImage<float>::from_reduced(map.map_patch(Eigen::Vector2f(12.3f, -5.6f), 175, 2, &ci), 2 * res);
+  const auto M_j = SimilarityImage<float>::from_reduced(map.map_patch(Eigen::Vector2f(14.1f, -4.9f), 175, 2, &cj), 2 * res);
   sim::Rng rng(9);
   std::vector<Eigen::Vector2f> shifts{cj - ci, Eigen::Vector2f::Zero(), Eigen::Vector2f(0.1f, -0.3f),
                                       Eigen::Vector2f(-20.0f, 35.0f), Eigen::Vector2f(69.9f, -69.7f),

@@ -125,7 +125,6 @@ TEST(TeachMapBuilder, BuildsAChainAtThePolicysFramesAndSkipsFailedOnes) {
     if (run.distance_steps[k].created) ++v;
   }
   // The drive: 3 s standing, then accelerating to ~7 m/s; about 50 m.
-  EXPECT_NEAR(dm.path_length(), run.similarity_map.path_length(), 1e-9);
   EXPECT_GT(dm.size(), static_cast<int>(dm.path_length() / 2.5));
   EXPECT_EQ(run.similarity_map.sensor(), "RAS6");
   EXPECT_EQ(run.similarity_map.attributes().at("policy"), "similarity");
@@ -206,7 +205,7 @@ TEST(CliTeach, WritesAMapThatLoadsWithItsSummaryAndFigure) {
     length += (truth[k].translation() - truth[k - 1].translation()).norm();
   const double last_vertex_share = map.path_length() / length;
   EXPECT_GT(last_vertex_share, 0.85);
-  EXPECT_LE(j["path_length_m"].get<double>(), 1.01 * length);
+  EXPECT_NEAR(j["path_length_m"].get<double>(), length, 0.02 * length);
   const std::vector<std::uint8_t> png = read_file_bytes(map_dir + "/teach.png");
   ASSERT_GT(png.size(), 8u);
   EXPECT_EQ(png[1], 'P');

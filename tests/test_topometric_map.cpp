@@ -13,8 +13,10 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <algorithm>
 #include <fstream>
 #include <functional>
+#include <map>
 #include <random>
 #include <string>
 #include <thread>
@@ -22,6 +24,7 @@
 
 #include "drtr/io/map_directory.hpp"
 #include "drtr/io/polar_png.hpp"
+#include "drtr/map/global_voxel_map.hpp"
 #include "drtr/map/topometric_map.hpp"
 #include "drtr/odometry/preprocessing.hpp"
 #include "drtr/odometry/smoothed_scan.hpp"
@@ -83,6 +86,30 @@ TEST(EdgeAccumulator, CovarianceMatchesMonteCarlo) {
         return T;
       }(),
       1e-12));
+}
+
+// (GV1)-(GV2): voxels placed by their submap's pose, snapped to the global grid and averaged.
+TEST(GlobalVoxelMap, PlacesVoxelsByPoseAndAveragesThem) {
+  GlobalVoxelMap global(1.0);
+  global.add(VoxelSubmap(1.0, 5, {{0, 0, 2.0f}, {-2, 1, 4.0f}, {3, -3, 1.0f}}), SE2d());
+  global.add(VoxelSubmap(1.0, 5, {{0, 0, 4.0f}}), SE2d::from_xytheta(0.3, -0.2, 0.1));  // same cell
+  // Seen from 2 m ahead, turned by 90 deg: (0, 0) at x = 2 -> (-2, 0); (0, 1), y = 1 in its frame,
+  // turns to (-1, 0): x = 1 -> (-1, 0).
+  global.add(VoxelSubmap(1.0, 5, {{0, 0, 6.0f}, {0, 1, 8.0f}}), SE2d::from_xytheta(2.0, 0.0, M_PI / 2));
+  const VoxelSubmap g = global.to_submap();
+  std::map<std::pair<int, int>, float> cells;
+  for (const Voxel& v : g.voxels()) cells[{v.i, v.j}] = v.intensity;
+  ASSERT_EQ(cells.size(), 5u);
+  EXPECT_FLOAT_EQ(cells.at({0, 0}), 3.0f);
+  EXPECT_FLOAT_EQ(cells.at({-2, 1}), 4.0f);
+  EXPECT_FLOAT_EQ(cells.at({3, -3}), 1.0f);
+  EXPECT_FLOAT_EQ(cells.at({-2, 0}), 6.0f);
+  EXPECT_FLOAT_EQ(cells.at({-1, 0}), 8.0f);
+  EXPECT_EQ(g.half(), 3);
+  EXPECT_TRUE(std::is_sorted(g.voxels().begin(), g.voxels().end(), [](const Voxel& x, const Voxel& y) {
+    return x.i != y.i ? x.i < y.i : x.j < y.j;
+  }));
+  expect_error([] { VoxelSubmap(1.0, 2, {{3, 0, 1.0f}}); }, ErrorCode::kInvalidArgument, {"outside the grid"});
 }
 
 // A vertex every 2 m east along y = 0 for 40 m, a U-turn, and back west along y = 4: the two

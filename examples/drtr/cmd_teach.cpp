@@ -96,7 +96,9 @@ void run(const TeachArgs& a, Context& context) {
   const SequenceGyro gyro = read_sequence_gyro(seq, a.no_gyro);
 
   TeachOptions options;
-  options.policy = a.policy == "distance" ? SubmapPolicyKind::kDistance : SubmapPolicyKind::kSimilarity;
+  options.policy = a.policy == "distance" ? SubmapPolicyKind::kDistance
+                   : a.policy == "global" ? SubmapPolicyKind::kGlobal
+                                          : SubmapPolicyKind::kSimilarity;
   options.similarity.tau = a.tau;
   options.distance.spacing_m = a.spacing;
   options.distance.angle_deg = a.angle;
@@ -140,25 +142,27 @@ void run(const TeachArgs& a, Context& context) {
   report["policy"] = to_string(options.policy);
   if (options.policy == SubmapPolicyKind::kSimilarity)
     report["tau"] = options.similarity.tau;
-  else
+  else if (options.policy == SubmapPolicyKind::kDistance)
     report["spacing_m"] = options.distance.spacing_m, report["angle_deg"] = options.distance.angle_deg;
   report["voxel_m"] = options.voxel.voxel_m;
   report["submaps"] = map.size();
   report["submap_bytes"] = bytes;
   report["bytes_per_submap"] = map.size() ? static_cast<double>(bytes) / map.size() : 0.0;
-  report["path_length_m"] = map.path_length();
+  double path_length = 0;
+  for (std::size_t k = 1; k < poses.size(); ++k) path_length += (poses[k - 1].inverse() * poses[k]).translation().norm();
+  report["path_length_m"] = path_length;
   report["timing"] = {{"odometry", stage_stats(t_odometry)}, {"teach", stage_stats(t_teach)}};
   if (!a.no_figure) {
     const std::string figure = a.figure.empty() ? a.map + "/teach.png" : a.figure;
     write_figure(figure, map, poses,
                  "drtr teach: " + std::to_string(map.size()) + " submaps (" + to_string(options.policy) +
-                     " policy) over " + std::to_string(static_cast<int>(std::lround(map.path_length()))) + " m, " +
+                     " policy) over " + std::to_string(static_cast<int>(std::lround(path_length))) + " m, " +
                      map.sensor());
     report["figure"] = figure;
   }
   std::fprintf(stderr, "teach: %zu frames, %d submaps, %zu bytes (%.0f per submap), path %.1f m -> %s\n",
                count, map.size(), bytes, map.size() ? static_cast<double>(bytes) / map.size() : 0.0,
-               map.path_length(), a.map.c_str());
+               path_length, a.map.c_str());
   emit_report(report, a.report);
   context.exit_code = 0;
 }
@@ -172,8 +176,10 @@ void add_teach_command(CLI::App& app, Context& context) {
   cmd->add_option("SEQ", a->sequence, "sequence folder (radar/<t>.png, optional applanix/)")->required();
   cmd->add_option("--map", a->map, "map folder to write (absent, empty, or a drtr map to replace)")
       ->required();
-  cmd->add_option("--policy", a->policy, "where submaps go: similarity (DRT&R) or distance (RT&R)")
-      ->check(CLI::IsMember({"similarity", "distance"}))
+  cmd->add_option("--policy", a->policy,
+                  "where submaps go: similarity (DRT&R), distance (RT&R), or global (one map fused from "
+                  "every frame: the comparison's baseline)")
+      ->check(CLI::IsMember({"similarity", "distance", "global"}))
       ->capture_default_str();
   cmd->add_option("--tau", a->tau, "similarity policy: a submap when the score falls below tau")
       ->check(CLI::Range(1e-6, 1.0))
@@ -194,9 +200,9 @@ void add_teach_command(CLI::App& app, Context& context) {
   cmd->add_option("--figure", a->figure, "figure path (default MAPDIR/teach.png)");
   cmd->add_flag("--no-figure", a->no_figure, "do not draw the figure");
   cmd->callback([a, cmd, &context] {
-    if (a->policy == "similarity" && (cmd->count("--spacing") || cmd->count("--angle")))
+    if (a->policy != "distance" && (cmd->count("--spacing") || cmd->count("--angle")))
       throw CLI::ValidationError("--spacing/--angle", "apply to --policy distance only");
-    if (a->policy == "distance" && cmd->count("--tau"))
+    if (a->policy != "similarity" && cmd->count("--tau"))
       throw CLI::ValidationError("--tau", "applies to --policy similarity only");
     run(*a, context);
   });

@@ -16,5 +16,6 @@ void add_simulate_command(CLI::App& app, Context& context);
 void add_doppler_command(CLI::App& app, Context& context);
 void add_odometry_command(CLI::App& app, Context& context);
 void add_teach_command(CLI::App& app, Context& context);
+void add_repeat_command(CLI::App& app, Context& context);
 
 }  // namespace drtr::cli

@@ -18,9 +18,11 @@
 #include "drtr/io/scan_assembler.hpp"
 #include "drtr/io/sequence_writer.hpp"
 #include "drtr/io/odometry_file.hpp"
+#include "drtr/io/localization_file.hpp"
 #include "drtr/io/ground_truth.hpp"
 
 #include "drtr/eval/odometry_drift.hpp"
+#include "drtr/eval/localization_error.hpp"
 
 #include "drtr/sim/random.hpp"
 #include "drtr/sim/world.hpp"
@@ -49,4 +51,9 @@
 #include "drtr/map/voxel_submap.hpp"
 #include "drtr/map/topometric_map.hpp"
 #include "drtr/map/teach_map_builder.hpp"
+#include "drtr/map/global_voxel_map.hpp"
+#include "drtr/localization/live_image.hpp"
+#include "drtr/localization/localization_problem.hpp"
+#include "drtr/localization/direct_localizer.hpp"
+#include "drtr/localization/repeat_localizer.hpp"
 #include "drtr/io/map_directory.hpp"

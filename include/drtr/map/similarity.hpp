@@ -128,10 +128,10 @@ struct SimilarityImage {
     return s;
   }
 
-  /// From an image already at half resolution (2 x 2 means, e.g. SmoothedScan::map_patch with
-  /// factor 2) whose radar is at its centre pixel: applies the blur of (SIM2) only. Throws as
-  /// from_image.
-  static SimilarityImage from_half_resolution(const ImageX<Scalar>& M_half, double resolution_m) {
+  /// From an image already reduced by means over blocks of pixels (SmoothedScan::map_patch with
+  /// factor 2: the half resolution of (SIM2)) whose radar is at its centre pixel: applies the
+  /// blur of (SIM2) only. Throws as from_image.
+  static SimilarityImage from_reduced(const ImageX<Scalar>& M_half, double resolution_m) {
     validate(M_half, resolution_m);
     SimilarityImage s;
     s.pixels = detail::binomial_blur3(M_half);

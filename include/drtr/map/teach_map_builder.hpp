@@ -17,12 +17,15 @@
 // the edge; it never creates a submap.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <optional>
 #include <string>
+#include <utility>
 
 #include "drtr/core/error.hpp"
+#include "drtr/map/global_voxel_map.hpp"
 #include "drtr/map/similarity.hpp"
 #include "drtr/map/submap_policy.hpp"
 #include "drtr/map/topometric_map.hpp"
@@ -32,10 +35,12 @@
 
 namespace drtr {
 
-enum class SubmapPolicyKind { kSimilarity, kDistance };
+/// kGlobal: the comparison's baseline (global_voxel_map.hpp): one vertex at the first frame whose
+/// submap fuses every frame's.
+enum class SubmapPolicyKind { kSimilarity, kDistance, kGlobal };
 
 inline const char* to_string(SubmapPolicyKind k) {
-  return k == SubmapPolicyKind::kSimilarity ? "similarity" : "distance";
+  return k == SubmapPolicyKind::kSimilarity ? "similarity" : k == SubmapPolicyKind::kDistance ? "distance" : "global";
 }
 
 struct TeachOptions {
@@ -45,6 +50,10 @@ struct TeachOptions {
   VoxelSubmapOptions voxel;              ///< nu 1.0 m (on-road); VoxelSubmapOptions::off_road(): 0.5
   /// [m] half-side of the patches scored by the similarity policy; the radar's useful range.
   double similarity_radius_m = 70.0;
+  /// [m/px] pixel of the patches: the smoothed scan reduced by means over factor x factor pixels,
+  /// factor = max(1, round(this / its resolution)): 2 on RAS6 (0.1 m), the half resolution of
+  /// SIM2; 4 on RAS3 (0.05 m), so that the score costs the same on both.
+  double similarity_resolution_m = 0.2;
   OdometryNoise odometry_noise;          ///< edge covariance (E-Q)
 };
 
@@ -68,15 +77,17 @@ class TeachMapBuilder {
         similarity_policy_(options.similarity),
         distance_policy_(options.distance),
         edge_(options.odometry_noise),
-        map_(sensor) {
+        map_(sensor),
+        global_(options.voxel.voxel_m) {
     options.voxel.validate();
-    ensure(std::isfinite(options.similarity_radius_m) && options.similarity_radius_m > 0,
-           ErrorCode::kInvalidArgument, "teach: the similarity radius must be positive");
+    ensure(std::isfinite(options.similarity_radius_m) && options.similarity_radius_m > 0 &&
+               std::isfinite(options.similarity_resolution_m) && options.similarity_resolution_m > 0,
+           ErrorCode::kInvalidArgument, "teach: the similarity radius and resolution must be positive");
     auto& a = map_.attributes();
     a["policy"] = to_string(options.policy);
     if (options.policy == SubmapPolicyKind::kSimilarity)
       a["tau"] = std::to_string(options.similarity.tau);
-    else {
+    else if (options.policy == SubmapPolicyKind::kDistance) {
       a["spacing_m"] = std::to_string(options.distance.spacing_m);
       a["angle_deg"] = std::to_string(options.distance.angle_deg);
     }
@@ -84,8 +95,15 @@ class TeachMapBuilder {
   }
 
   const TeachOptions& options() const { return options_; }
-  const TopometricMap& map() const { return map_; }
-  TopometricMap& map() { return map_; }
+  /// The map so far (kGlobal: its one submap fused up to the last frame).
+  const TopometricMap& map() const {
+    if (global_dirty_ && !map_.empty()) {
+      map_.set_submap(0, global_.to_submap());
+      global_dirty_ = false;
+    }
+    return map_;
+  }
+  TopometricMap& map() { return const_cast<TopometricMap&>(std::as_const(*this).map()); }
 
   /// Steps 1-4 for the frame DRO just produced.
   TeachStep add_frame(const OdometryFrame& frame, const DirectRadarOdometry<Scalar>& odometry) {
@@ -99,12 +117,13 @@ class TeachMapBuilder {
     if (frames_++ > 0) edge_.add(frame.T_prev_curr);  // 1.
     step.vertex = map_.size() - 1;
     if (frame.failed() || M.empty()) return step;
+    if (options_.policy == SubmapPolicyKind::kGlobal) return add_to_global(frame, M, T_map_radar);
     bool create = map_.empty();  // 2.
     std::optional<SimilarityImage<Scalar>> patch;
     if (!create) {  // 3.
       if (options_.policy == SubmapPolicyKind::kSimilarity) {
         Vector2 centre;
-        patch = make_patch(M, T_map_radar, centre);
+        patch = similarity_patch(M, T_map_radar, options_, &centre);
         const Vector2 d = centre - active_centre_;
         step.similarity = active_patch_.energy > 0
                               ? similarity_score(active_patch_, *patch, SE2<Scalar>(Scalar(0), d))
@@ -118,7 +137,7 @@ class TeachMapBuilder {
         create = distance_policy_.should_create(edge_.T_vertex_current());
       }
     } else if (options_.policy == SubmapPolicyKind::kSimilarity) {
-      active_patch_ = make_patch(M, T_map_radar, active_centre_);
+      active_patch_ = similarity_patch(M, T_map_radar, options_, &active_centre_);
     }
     if (!create) return step;
     MapVertex v;  // 4.
@@ -136,20 +155,41 @@ class TeachMapBuilder {
     return step;
   }
 
- private:
-  SimilarityImage<Scalar> make_patch(const SmoothedScan<Scalar>& M, const SE2<double>& T_map_radar,
-                                     Vector2& centre) const {
+  /// Step 3's image: the patch of M around the radar at T_map_radar, reduced and blurred (SIM2);
+  /// *centre its centre in M's frame.
+  static SimilarityImage<Scalar> similarity_patch(const SmoothedScan<Scalar>& M, const SE2<double>& T_map_radar,
+                                                  const TeachOptions& options, Vector2* centre) {
     const double res = M.options().resolution_m;
-    const int half = static_cast<int>(std::lround(options_.similarity_radius_m / (2 * res)));
-    const ImageX<Scalar> reduced = M.map_patch(T_map_radar.translation().cast<Scalar>(), half, 2, &centre);
-    return SimilarityImage<Scalar>::from_half_resolution(reduced, 2 * res);
+    const int factor = std::max(1, static_cast<int>(std::lround(options.similarity_resolution_m / res)));
+    const int half = static_cast<int>(std::lround(options.similarity_radius_m / (factor * res)));
+    return SimilarityImage<Scalar>::from_reduced(
+        M.map_patch(T_map_radar.translation().cast<Scalar>(), half, factor, centre), factor * res);
+  }
+
+ private:
+  // kGlobal: (GV1)-(GV2) of global_voxel_map.hpp; vertex 0 at the first frame.
+  TeachStep add_to_global(const OdometryFrame& frame, const SmoothedScan<Scalar>& M, const SE2<double>& T_map_radar) {
+    TeachStep step;
+    global_.add(VoxelSubmap::from_smoothed_scan(M, T_map_radar, options_.voxel), frame.T_first_curr);
+    global_dirty_ = true;
+    if (map_.empty()) {
+      MapVertex v;
+      v.time_us = frame.time_us;
+      v.T_map_vertex = frame.T_first_curr;
+      map_.add_vertex(std::move(v));
+      step.created = true;
+    }
+    step.vertex = 0;
+    return step;
   }
 
   TeachOptions options_;
   SimilarityPolicy similarity_policy_;
   DistancePolicy distance_policy_;
   EdgeAccumulator edge_;
-  TopometricMap map_;
+  mutable TopometricMap map_;
+  GlobalVoxelMap global_{1.0};
+  mutable bool global_dirty_ = false;
   SimilarityImage<Scalar> active_patch_;
   Vector2 active_centre_ = Vector2::Zero();
   int frames_ = 0;

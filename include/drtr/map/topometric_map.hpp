@@ -160,6 +160,12 @@ class TopometricMap {
     return vertices_[static_cast<std::size_t>(id)];
   }
 
+  /// Replaces the submap of vertex `id` (a map being fused while teaching).
+  void set_submap(int id, VoxelSubmap submap) {
+    vertex(id);
+    vertices_[static_cast<std::size_t>(id)].submap = std::move(submap);
+  }
+
   /// The vertex the first edge leaving `id` leads to (the next submap along a taught chain).
   std::optional<int> next(int id) const {
     vertex(id);

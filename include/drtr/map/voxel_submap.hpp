@@ -70,6 +70,17 @@ class VoxelSubmap {
 
   VoxelSubmap() = default;
 
+  /// From voxels computed elsewhere (a fused global map, say). Throws Error(kInvalidArgument) for
+  /// a bad voxel size or half, an index outside the grid or a non-finite or negative intensity.
+  VoxelSubmap(double voxel_m, int half, std::vector<Voxel> voxels)
+      : voxel_m_(voxel_m), half_(half), voxels_(std::move(voxels)) {
+    ensure(std::isfinite(voxel_m) && voxel_m > 0 && half >= 0 && half <= 30000, ErrorCode::kInvalidArgument,
+           "voxel submap: voxel size > 0 and 0 <= half <= 30000");
+    for (const Voxel& v : voxels_)
+      ensure(std::abs(v.i) <= half && std::abs(v.j) <= half && std::isfinite(v.intensity) && v.intensity >= 0,
+             ErrorCode::kInvalidArgument, "voxel submap: a voxel outside the grid or with a bad intensity");
+  }
+
   /// (V1) from the smoothed scan `map` (in its map frame) seen from the radar at T_map_radar.
   template <typename Scalar>
   static VoxelSubmap from_smoothed_scan(const SmoothedScan<Scalar>& map,

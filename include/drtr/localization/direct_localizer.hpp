@@ -1,0 +1,171 @@
+// drtr/localization/direct_localizer.hpp: DRL, the Gauss-Newton direct localizer of ALGORITHMS.md
+// section 4, in the style of Ceres' tiny_solver: one Options struct, a Summary with a status, no
+// allocation inside the iterations.
+//
+//   (GN1) at T_k: H = sum w J^T J, g = sum w J^T e over the gated voxels (localization_problem.hpp
+//         R1-R4); delta = -H^-1 g (LDLT); T_(k+1) = T_k exp(delta).
+//   (GN1b) a step that raises the cost is halved, at most max_step_halvings times (free: the
+//         specification's plain Gauss-Newton cycles between two iterates a few mm apart where the
+//         bilinear interpolant has a kink).
+//   (GN2) stop when |delta| (as taken) < step_tolerance (1e-3, the norm of (m, m, rad)): converged; after
+//         max_iterations (15): not converged.
+//   (GN3) covariance = H^-1 at the solution (the inverse Gauss-Newton Hessian), in the tangent of
+//         T_vertex_live (x, y, theta), right perturbation.
+//   (GN4) conditioning: the translation block of H^-1's inverse, i.e. the information about
+//         position with the heading marginalised, Lambda = H_tt - H_ttheta H_thetatheta^-1
+//         H_thetat; ill-conditioned when its eigenvalue ratio lambda_min / lambda_max falls
+//         below min_information_ratio (a corridor: no information along it).
+//   (GN5) match: the correlation of submap and live image at the solution (localization_problem.hpp
+//         R5) below min_correlation: converged, but to a place that does not look like the submap.
+#pragma once
+
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
+#include <Eigen/Eigenvalues>
+
+#include <cmath>
+#include <string>
+
+#include "drtr/core/error.hpp"
+#include "drtr/core/se2.hpp"
+#include "drtr/localization/live_image.hpp"
+#include "drtr/localization/localization_problem.hpp"
+#include "drtr/map/voxel_submap.hpp"
+
+namespace drtr {
+
+struct DirectLocalizerOptions {
+  LocalizationProblemOptions problem;  ///< sigma_m 0.1, k_r 0.0005, max range 70 m
+  int max_iterations = 15;             ///< (GN2)
+  int max_step_halvings = 4;           ///< (GN1b) >= 0
+  double step_tolerance = 1e-3;        ///< (GN2) |delta| [m, m, rad]
+  int min_voxels = 100;                ///< fewer gated-in voxels: kTooFewVoxels
+  double min_information_ratio = 1e-3; ///< (GN4)
+  double min_correlation = 0.3;        ///< (GN5) a poorer match at the solution: kPoorMatch
+  void validate() const {
+    problem.validate();
+    ensure(max_iterations >= 1 && max_step_halvings >= 0 && std::isfinite(step_tolerance) && step_tolerance > 0 && min_voxels >= 3 &&
+               std::isfinite(min_information_ratio) && min_information_ratio >= 0 &&
+               std::isfinite(min_correlation) && min_correlation <= 1,
+           ErrorCode::kInvalidArgument,
+           "localizer options: max_iterations >= 1, step_tolerance > 0, min_voxels >= 3, "
+           "min_information_ratio >= 0, min_correlation <= 1");
+  }
+};
+
+enum class LocalizerStatus {
+  kConverged,         ///< (GN2) |delta| < tolerance
+  kNoConvergence,     ///< max_iterations without meeting the tolerance
+  kTooFewVoxels,      ///< fewer than min_voxels voxels passed the gating
+  kIllConditioned,    ///< (GN4)
+  kPoorMatch,         ///< (GN5) the submap does not match the live image at the solution
+  kNumericalFailure,  ///< a non-finite or singular system
+};
+
+inline const char* to_string(LocalizerStatus s) {
+  switch (s) {
+    case LocalizerStatus::kConverged: return "converged";
+    case LocalizerStatus::kNoConvergence: return "no convergence";
+    case LocalizerStatus::kTooFewVoxels: return "too few voxels";
+    case LocalizerStatus::kIllConditioned: return "ill-conditioned";
+    case LocalizerStatus::kPoorMatch: return "poor match";
+    case LocalizerStatus::kNumericalFailure: return "numerical failure";
+  }
+  return "unknown";
+}
+
+struct LocalizerSummary {
+  LocalizerStatus status = LocalizerStatus::kNumericalFailure;
+  int iterations = 0;
+  double initial_cost = 0, final_cost = 0;
+  LocalizationEvaluation last;  ///< the evaluation at the returned pose
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();  ///< (GN3)
+  double information_ratio = 0;                          ///< (GN4)
+  bool converged() const { return status == LocalizerStatus::kConverged; }
+};
+
+class DirectLocalizer {
+ public:
+  DirectLocalizer() : DirectLocalizer(DirectLocalizerOptions{}) {}
+  explicit DirectLocalizer(const DirectLocalizerOptions& options)
+      : options_(options), problem_((options.validate(), options.problem)) {}
+  const DirectLocalizerOptions& options() const { return options_; }
+
+  /// The submap to localize against (see LocalizationProblem::set_submap).
+  void set_submap(const VoxelSubmap& S) { problem_.set_submap(S); }
+  const LocalizationProblem& problem() const { return problem_; }
+
+  /// (GN1)-(GN5) from T_init = T_vertex_live, the gating (R3) decided at T_init; returns the pose
+  /// (T_init when the solve fails numerically) and fills the summary.
+  template <typename Scalar>
+  SE2<double> localize(const LiveImage<Scalar>& M, const SE2<double>& T_init, LocalizerSummary& summary) {
+    summary = LocalizerSummary{};
+    ensure(problem_.voxels() > 0, ErrorCode::kInvalidArgument, "localizer: no submap set");
+    problem_.set_gating(M, T_init);
+    SE2<double> T = T_init;
+    LocalizationEvaluation ev = problem_.evaluate(M, T);
+    summary.initial_cost = ev.cost;
+    summary.status = LocalizerStatus::kNoConvergence;
+    for (int it = 0; it < options_.max_iterations; ++it) {
+      if (ev.used < options_.min_voxels) {
+        summary.status = LocalizerStatus::kTooFewVoxels;
+        break;
+      }
+      const Eigen::LDLT<Eigen::Matrix3d> ldlt(ev.H);
+      const Eigen::Vector3d delta = ldlt.solve(-ev.g);  // (GN1)
+      if (ldlt.info() != Eigen::Success || !delta.allFinite() || !(ldlt.vectorD().minCoeff() > 0)) {
+        summary.status = LocalizerStatus::kNumericalFailure;
+        break;
+      }
+      // (GN1b) backtracking: halve a step that raises the cost (bilinear sampling has kinks at
+      // pixel borders, where a full step can overshoot and the iterates cycle)
+      double scale = 1.0;
+      SE2<double> T_next = T * SE2<double>::exp(delta);
+      LocalizationEvaluation ev_next = problem_.evaluate(M, T_next);
+      for (int h = 0; h < options_.max_step_halvings && ev_next.used >= options_.min_voxels &&
+                      ev_next.cost > ev.cost;
+           ++h) {
+        scale *= 0.5;
+        T_next = T * SE2<double>::exp(scale * delta);
+        ev_next = problem_.evaluate(M, T_next);
+      }
+      T = T_next;
+      ev = ev_next;
+      summary.iterations = it + 1;
+      if (scale * delta.norm() < options_.step_tolerance) {  // (GN2)
+        summary.status = LocalizerStatus::kConverged;
+        break;
+      }
+    }
+    summary.last = ev;
+    summary.final_cost = ev.cost;
+    if (summary.status == LocalizerStatus::kConverged || summary.status == LocalizerStatus::kNoConvergence) {
+      if (ev.used < options_.min_voxels) {
+        summary.status = LocalizerStatus::kTooFewVoxels;
+      } else {
+        const Eigen::LDLT<Eigen::Matrix3d> ldlt(ev.H);
+        if (ldlt.info() != Eigen::Success || !(ldlt.vectorD().minCoeff() > 0)) {
+          summary.status = LocalizerStatus::kNumericalFailure;
+        } else {
+          summary.covariance = ldlt.solve(Eigen::Matrix3d::Identity());  // (GN3)
+          summary.covariance = 0.5 * (summary.covariance + summary.covariance.transpose());
+          const Eigen::Matrix2d info = summary.covariance.topLeftCorner<2, 2>().inverse();  // (GN4)
+          const Eigen::Vector2d eig = Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(info).eigenvalues();
+          summary.information_ratio = eig(1) > 0 ? eig(0) / eig(1) : 0.0;
+          if (summary.status == LocalizerStatus::kConverged &&
+              !(summary.information_ratio >= options_.min_information_ratio))
+            summary.status = LocalizerStatus::kIllConditioned;
+          else if (summary.status == LocalizerStatus::kConverged && !(ev.correlation >= options_.min_correlation))
+            summary.status = LocalizerStatus::kPoorMatch;  // (GN5)
+        }
+      }
+    }
+    return summary.status == LocalizerStatus::kNumericalFailure ? T_init : T;
+  }
+
+ private:
+  DirectLocalizerOptions options_;
+  LocalizationProblem problem_;
+};
+
+}  // namespace drtr

@@ -1,0 +1,369 @@
+// tests/test_localization.cpp: DRL (drtr/localization/): the live image (L1-L5), the residuals and
+// their analytic Jacobians against finite differences (R1-R4), the Gauss-Newton localizer's basin
+// (GN1-GN4) on the real RAS6 frame, and repeat (repeat_localizer.hpp) on simulated teach and repeat
+// drives against ground truth, with its faults: failed frames, a repeat off the taught path, a map
+// of another sensor. Drives are short and use 3 sub-rays per beam to keep the suite quick.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "drtr/io/localization_file.hpp"
+#include "drtr/io/map_directory.hpp"
+#include "drtr/io/polar_png.hpp"
+#include "drtr/localization/direct_localizer.hpp"
+#include "drtr/localization/live_image.hpp"
+#include "drtr/localization/localization_problem.hpp"
+#include "drtr/localization/repeat_localizer.hpp"
+#include "drtr/map/teach_map_builder.hpp"
+#include "drtr/odometry/preprocessing.hpp"
+#include "drtr/odometry/smoothed_scan.hpp"
+#include "drtr/odometry/undistortion.hpp"
+#include "drtr/sim/drive.hpp"
+#include "drtr/sim/world_generator.hpp"
+#include "expect_error.hpp"
+#include "test_data.hpp"
+#ifdef DRTR_PROGRAM
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <functional>
+
+#include "run_program.hpp"
+#endif
+
+namespace drtr {
+namespace {
+
+using test::expect_error;
+
+// The real RAS6 frame inserted into a local map at the identity.
+const SmoothedScanf& real_map() {
+  static const SmoothedScanf map = [] {
+    const ScanImagef scan = read_polar_png(test::real_ras6_frame());
+    SmoothedScanf m;
+    m.insert(preprocess_scan(scan), Undistortion<float>(azimuth_constants<float>(scan)), SE2f(),
+             scan.sensor.range_resolution, scan.sensor.range_offset);
+    return m;
+  }();
+  return map;
+}
+
+TEST(LiveImage, IsTheBlurredNormalisedPatchAroundTheLiveRadar) {
+  DRTR_REQUIRE_FILE(test::real_ras6_frame());
+  LiveImage<float> M;
+  const SE2d T_map_live = SE2d::from_xytheta(3.3, -2.1, 0.4);
+  M.build(real_map(), T_map_live);
+  EXPECT_FLOAT_EQ(M.image().maxCoeff(), 1.0f);  // (L3)
+  EXPECT_FLOAT_EQ(M.image().minCoeff(), 0.0f);
+  EXPECT_DOUBLE_EQ(M.pixel_m(), 0.2);
+  // The live radar in the patch frame: within half a map pixel of the patch centre.
+  EXPECT_LE(M.T_patch_live().translation().norm(), 0.1 * std::sqrt(0.5) + 1e-5);  // float centre
+  EXPECT_NEAR(M.T_patch_live().angle(), 0.4, 1e-12);
+  // (L4): value and gradient of the bilinear interpolant against finite differences.
+  int checked = 0;
+  // (points off the pixel borders, where the bilinear interpolant has kinks)
+  for (double x = -30.037; x <= 30; x += 7.3)
+    for (double y = -30.029; y <= 30; y += 6.1) {
+      double v, b2, dx, dy, vp, vm, unused;
+      ASSERT_TRUE(M.sample(x, y, v, b2, dx, dy));
+      EXPECT_GE(b2, 0.25 - 1e-12);
+      EXPECT_LE(b2, 1.0 + 1e-12);
+      const double h = 1e-6;
+      ASSERT_TRUE(M.sample(x + h, y, vp, unused, unused, unused));
+      ASSERT_TRUE(M.sample(x - h, y, vm, unused, unused, unused));
+      EXPECT_NEAR((vp - vm) / (2 * h), dx, 1e-4 * (1 + std::abs(dx)));
+      ASSERT_TRUE(M.sample(x, y + h, vp, unused, unused, unused));
+      ASSERT_TRUE(M.sample(x, y - h, vm, unused, unused, unused));
+      EXPECT_NEAR((vp - vm) / (2 * h), dy, 1e-4 * (1 + std::abs(dy)));
+      ++checked;
+    }
+  EXPECT_GT(checked, 50);
+  double v, b2, dx, dy;
+  EXPECT_FALSE(M.sample(80.0, 0.0, v, b2, dx, dy));
+  // (L5): the profile holds the first strong return; what lies well behind it is occluded.
+  int hits = 0;
+  for (std::size_t k = 0; k < M.occlusion_profile().size(); ++k) {
+    const double r = M.occlusion_profile()[k];
+    if (!std::isfinite(r)) continue;
+    ++hits;
+    const double a = 2 * M_PI * (static_cast<double>(k) + 0.5) / static_cast<double>(M.occlusion_profile().size());
+    EXPECT_FALSE(M.occluded(r + 1.0, a));
+    EXPECT_TRUE(M.occluded(r + 3.5, a));
+    EXPECT_GE(r, 3.0);
+  }
+  EXPECT_GT(hits, 100);
+  LiveImageOptions no_gate;
+  no_gate.occlusion_gating = false;
+  M.build(real_map(), T_map_live, no_gate);
+  EXPECT_FALSE(M.occluded(60.0, 0.1));
+  expect_error([&] { M.build(SmoothedScanf(), T_map_live); }, ErrorCode::kNumerical, {"empty"});
+  expect_error([&] { M.build(real_map(), SE2d::from_xytheta(NAN, 0, 0)); }, ErrorCode::kInvalidArgument,
+               {"not finite"});
+}
+
+// (R4) against central differences of (R1) under the right perturbation T exp(h e_i), weights
+// and gating held at T. Bilinear interpolation has kinks at pixel borders, so a difference that
+// straddles one is excused (at most 2 % of the voxels).
+TEST(LocalizationProblem, JacobiansMatchFiniteDifferences) {
+  DRTR_REQUIRE_FILE(test::real_ras6_frame());
+  const VoxelSubmap S = VoxelSubmap::from_smoothed_scan(real_map(), SE2d::from_xytheta(1.0, 0.5, 0.02));
+  LocalizationProblem problem;
+  problem.set_submap(S);
+  LiveImage<float> M;
+  M.build(real_map(), SE2d::from_xytheta(-0.5, 0.3, -0.01));
+  const SE2d T = SE2d::from_xytheta(1.3, 0.1, 0.05);
+  problem.set_gating(M, T);
+  int used = 0, bad = 0;
+  for (int k = 0; k < problem.voxels(); ++k) {
+    double e, w;
+    Eigen::RowVector3d J;
+    if (!problem.residual(M, T, k, e, w, &J)) continue;
+    ++used;
+    const double h = 1e-6;
+    Eigen::RowVector3d numeric;
+    for (int i = 0; i < 3; ++i) {
+      double ep, em, wp, wm;
+      const Eigen::Vector3d d = h * Eigen::Vector3d::Unit(i);
+      if (!problem.residual(M, T * SE2d::exp(d), k, ep, wp) || !problem.residual(M, T * SE2d::exp(-d), k, em, wm)) {
+        numeric(i) = NAN;
+        continue;
+      }
+      numeric(i) = (ep - em) / (2 * h);
+    }
+    if (!numeric.allFinite() || (numeric - J).norm() > 1e-3 * (1 + J.norm())) ++bad;
+  }
+  EXPECT_GT(used, 300);
+  EXPECT_LT(bad, used / 50) << bad << " of " << used;
+  // The weights (R2): at most 1 / (sigma_m^2 / 4) = 400 (sum b^2 >= 1/4), at least
+  // 1 / (sigma_m^2 + (k_r 70 m)^2).
+  const LocalizationEvaluation ev = problem.evaluate(M, T);
+  EXPECT_EQ(ev.used, used);
+  EXPECT_EQ(ev.used + ev.out_of_range + ev.outside + ev.occluded, problem.voxels());
+  EXPECT_GT(ev.occluded, 0);
+  for (int k = 0; k < problem.voxels(); ++k) {
+    double e, w;
+    if (!problem.residual(M, T, k, e, w)) continue;
+    EXPECT_LE(w, 400.0 + 1e-9);
+    EXPECT_GE(w, 1.0 / (0.01 + 0.035 * 0.035) - 1e-9);
+  }
+}
+
+// (GN1)-(GN4): from 1 m and 3 deg away in every direction, back to the true pose (the identity:
+// the submap and the live image come from one smoothed scan, seen from the same pose).
+TEST(DirectLocalizer, ConvergesFromOneMetreAndThreeDegrees) {
+  DRTR_REQUIRE_FILE(test::real_ras6_frame());
+  const SE2d T_map_radar = SE2d::from_xytheta(0.8, -0.4, 0.03);
+  DirectLocalizer localizer;
+  localizer.set_submap(VoxelSubmap::from_smoothed_scan(real_map(), T_map_radar));
+  LiveImage<float> M;
+  M.build(real_map(), T_map_radar);
+  for (int k = 0; k < 8; ++k) {
+    const double a = k * M_PI / 4;
+    for (const double sign : {-1.0, 1.0}) {
+      const SE2d T_init = SE2d::from_xytheta(std::cos(a), std::sin(a), sign * 3.0 * M_PI / 180);
+      LocalizerSummary summary;
+      const SE2d T = localizer.localize(M, T_init, summary);
+      ASSERT_TRUE(summary.converged()) << to_string(summary.status) << " from " << k << "," << sign;
+      EXPECT_LT(T.translation().norm(), 0.01) << k << "," << sign;
+      EXPECT_LT(std::abs(T.angle()) * 180 / M_PI, 0.05) << k << "," << sign;
+      EXPECT_LE(summary.iterations, 15);
+      EXPECT_LT(summary.final_cost, summary.initial_cost);
+      // (GN3): a positive definite covariance of a few mm, the heading the best known.
+      EXPECT_GT(summary.covariance.determinant(), 0);
+      EXPECT_LT(std::sqrt(summary.covariance(0, 0)), 0.01);
+      EXPECT_GT(summary.information_ratio, 1e-3);
+    }
+  }
+  // Statuses: too few voxels when the submap is out of the image; no convergence in one iteration.
+  LocalizerSummary summary;
+  localizer.localize(M, SE2d::from_xytheta(500, 0, 0), summary);
+  EXPECT_EQ(summary.status, LocalizerStatus::kTooFewVoxels);
+  DirectLocalizerOptions one;
+  one.max_iterations = 1;
+  DirectLocalizer short_solver(one);
+  short_solver.set_submap(VoxelSubmap::from_smoothed_scan(real_map(), T_map_radar));
+  short_solver.localize(M, SE2d::from_xytheta(1, 0, 0.05), summary);
+  EXPECT_EQ(summary.status, LocalizerStatus::kNoConvergence);
+  EXPECT_THROW(DirectLocalizer().localize(M, SE2d(), summary), Error);
+}
+
+sim::DriveOptions quick_drive(sim::WorldKind world, std::uint32_t run, double offset_m, double duration_s) {
+  sim::DriveOptions o;
+  o.world = world;
+  o.seed = 3;
+  o.run = run;
+  o.duration_s = duration_s;
+  o.variant.lateral_offset_m = offset_m;
+  o.radar.sub_rays = 3;
+  return o;
+}
+
+struct Taught {
+  TopometricMap map;
+  std::vector<SE2d> T_world_vertex;  // ground truth at the vertex times
+};
+
+Taught teach(sim::OpenLoopDrive& drive) {
+  DirectRadarOdometry<float> dro(drive.options().sensor);
+  TeachMapBuilder<float> builder(drive.options().sensor.name);
+  const std::vector<GyroSample> gyro = drive.gyro();
+  for (int k = 0; k < drive.scan_count(); ++k) {
+    const OdometryFrame f = dro.process(drive.scan(k), &gyro);
+    builder.add_frame(f, dro);
+  }
+  Taught t{builder.map(), {}};
+  for (const MapVertex& v : t.map.vertices()) t.T_world_vertex.push_back(drive.truth(v.time_us).T_world_radar);
+  return t;
+}
+
+// A repeat 0.8 m to the right of a 12 s teach (standing 3 s, then about 36 m): every frame
+// localized within the targets against ground truth except two blank scans, which are
+// dead-reckoned and flagged, with re-acquisition on the next frame; the repeat drives on past the
+// end of the taught path, where its frames are flagged off the path and get no reference.
+TEST(RepeatLocalizer, LocalizesARepeatSurvivesFailedFramesAndFlagsLeavingThePath) {
+  sim::OpenLoopDrive teach_drive(quick_drive(sim::WorldKind::kStructured, 0, 0.0, 12.0));
+  const Taught taught = teach(teach_drive);
+  ASSERT_GE(taught.map.size(), 5);
+  sim::OpenLoopDrive repeat_drive(quick_drive(sim::WorldKind::kStructured, 1, 0.8, 16.0));
+  RepeatLocalizer<float> repeat(taught.map, repeat_drive.options().sensor);
+  const std::vector<GyroSample> gyro = repeat_drive.gyro();
+  const std::vector<int> blank = {26, 27};
+  const SE2d T_world_end = taught.T_world_vertex.back();
+  double se_long = 0, se_lat = 0, se_yaw = 0;
+  int localized = 0, dead_reckoned = 0, off_path = 0, reacquired_after = -1;
+  for (int k = 0; k < repeat_drive.scan_count(); ++k) {
+    ScanImagef scan = repeat_drive.scan(k);
+    const bool is_blank = std::find(blank.begin(), blank.end(), k) != blank.end();
+    if (is_blank) scan.intensity.setZero();
+    const RepeatFrame f = repeat.process(scan, &gyro);
+    const SE2d T_world_live = repeat_drive.truth(f.odometry.time_us).T_world_radar;
+    const double beyond_end = (T_world_end.inverse() * T_world_live).translation().x();
+    if (is_blank) {
+      EXPECT_FALSE(f.localized) << k;
+      EXPECT_TRUE(f.flags & kRepeatOdometryFailed) << k;
+      EXPECT_FALSE(f.message.empty());
+      ++dead_reckoned;
+      continue;
+    }
+    if (beyond_end > 11.0) {  // well past the last vertex: off the path, never a reference
+      EXPECT_FALSE(f.localized) << k;
+      EXPECT_EQ(f.vertex, -1) << k;
+      EXPECT_TRUE(f.flags & kRepeatOffPath) << k << ": " << f.message;
+      ++off_path;
+      continue;
+    }
+    if (beyond_end > 0) continue;  // leaving the map: localized or flagged, both fine
+    if (k > blank.back() && reacquired_after < 0 && f.localized) reacquired_after = k;
+    ASSERT_GE(f.vertex, 0) << k;
+    const SE2d truth = taught.T_world_vertex[static_cast<std::size_t>(f.vertex)].inverse() * T_world_live;
+    const SE2d error = truth.inverse() * f.T_vertex_live;
+    if (!f.localized) {
+      ++dead_reckoned;
+      ADD_FAILURE() << "frame " << k << " not localized: " << f.message;
+      continue;
+    }
+    ++localized;
+    se_long += error.translation().x() * error.translation().x();
+    se_lat += error.translation().y() * error.translation().y();
+    se_yaw += error.angle() * error.angle();
+    EXPECT_EQ(f.ref_time_us, taught.map.vertex(f.vertex).time_us);
+    EXPECT_GT(f.covariance.determinant(), 0);
+  }
+  ASSERT_GT(localized, 30);
+  const double rms_long = std::sqrt(se_long / localized), rms_lat = std::sqrt(se_lat / localized);
+  const double rms_yaw = std::sqrt(se_yaw / localized) * 180 / M_PI;
+  RecordProperty("rms_longitudinal_m", std::to_string(rms_long));
+  RecordProperty("rms_lateral_m", std::to_string(rms_lat));
+  RecordProperty("rms_yaw_deg", std::to_string(rms_yaw));
+  EXPECT_LT(rms_long, 0.03);
+  EXPECT_LT(rms_lat, 0.03);
+  EXPECT_LT(rms_yaw, 0.15);
+  EXPECT_EQ(dead_reckoned, 2);
+  EXPECT_EQ(reacquired_after, blank.back() + 1);
+  EXPECT_GT(off_path, 2);
+}
+
+TEST(RepeatLocalizer, RefusesAnotherSensorsMapAndABadStart) {
+  sim::OpenLoopDrive teach_drive(quick_drive(sim::WorldKind::kStructured, 0, 0.0, 2.0));
+  const Taught taught = teach(teach_drive);
+  expect_error([&] { RepeatLocalizer<float> r(taught.map, sensor_parameters<RAS3>()); }, ErrorCode::kInconsistent,
+               {"taught with a RAS6 radar", "RAS3"});
+  RepeatOptions bad;
+  bad.initial_vertex = taught.map.size();
+  expect_error([&] { RepeatLocalizer<float> r(taught.map, sensor_parameters<RAS6>(), bad); },
+               ErrorCode::kInvalidArgument, {"initial vertex"});
+  expect_error([&] { RepeatLocalizer<float> r(TopometricMap("RAS6"), sensor_parameters<RAS6>()); },
+               ErrorCode::kInvalidArgument, {"no vertices"});
+}
+
+#ifdef DRTR_PROGRAM
+TEST(CliRepeat, WritesTheLocalizationFileAndAReportWithErrors) {
+  test::ScratchDir dir("cli_repeat");
+  const std::string teach_seq = dir.file("teach"), repeat_seq = dir.file("repeat"), map = dir.file("map");
+  ASSERT_EQ(test::run_drtr("simulate --world structured --seed 2 --duration 10 --no-figure --out " +
+                           test::quote(teach_seq)).exit_code, 0);
+  ASSERT_EQ(test::run_drtr("simulate --world structured --seed 2 --run 1 --offset 0.5 --duration 9 --no-figure --out " +
+                           test::quote(repeat_seq)).exit_code, 0);
+  ASSERT_EQ(test::run_drtr("teach " + test::quote(teach_seq) + " --map " + test::quote(map) + " --no-figure").exit_code, 0);
+  const std::string loc = dir.file("loc.txt"), report = dir.file("report.json");
+  const auto r = test::run_drtr("repeat " + test::quote(repeat_seq) + " --map " + test::quote(map) + " --out " +
+                                test::quote(loc) + " --report " + test::quote(report));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::vector<LocalizationRecord> records = read_localization_file(loc);
+  ASSERT_EQ(records.size(), 36u);
+  const TopometricMap taught = load_map(map);
+  for (const LocalizationRecord& rec : records) {
+    ASSERT_TRUE(rec.information.has_value());
+    EXPECT_GT(rec.information->determinant(), 0);
+    bool known = false;
+    for (const MapVertex& v : taught.vertices()) known |= v.time_us == rec.ref_us;
+    EXPECT_TRUE(known) << rec.ref_us;
+  }
+  std::ifstream in(report);
+  const auto j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["frames"], 36);
+  EXPECT_EQ(j["failures"], 0);
+  EXPECT_EQ(j["localized"], 36);
+  EXPECT_LT(j["errors"]["rms_lateral_m"].get<double>(), 0.05);
+  EXPECT_LT(j["errors"]["rms_longitudinal_m"].get<double>(), 0.05);
+  EXPECT_LT(j["errors"]["rms_yaw_deg"].get<double>(), 0.2);
+  EXPECT_TRUE(j["timing"]["localize"]["mean_ms"].is_number());
+  EXPECT_TRUE(std::filesystem::exists(dir.file("loc.png")));
+
+  // A map of another sensor, a corrupted map, no map: exit 1 naming the problem, no file written.
+  auto edit = [&](const std::string& name, const std::function<void(const std::string&)>& f) {
+    const std::string copy = dir.file(name);
+    std::filesystem::copy(map, copy, std::filesystem::copy_options::recursive);
+    f(copy);
+    return copy;
+  };
+  const std::string ras3 = edit("ras3", [](const std::string& p) {
+    std::vector<std::uint8_t> b = read_file_bytes(p + "/manifest.json");
+    std::string text(b.begin(), b.end());
+    text.replace(text.find("\"RAS6\""), 6, "\"RAS3\"");
+    write_file_atomically(p + "/manifest.json", text);
+  });
+  const std::string corrupt = edit("corrupt", [](const std::string& p) {
+    std::vector<std::uint8_t> b = read_file_bytes(p + "/submaps/000001.vox");
+    b[VoxelSubmap::kHeaderBytes + 3] ^= 0x40;
+    write_file_atomically(p + "/submaps/000001.vox", b);
+  });
+  for (const auto& [m, part] : std::vector<std::pair<std::string, std::string>>{
+           {ras3, "taught with a RAS3 radar"}, {corrupt, "checksum"}, {dir.file("none"), "no such map folder"}}) {
+    const std::string out = dir.file("bad_loc.txt");
+    const auto bad = test::run_drtr("repeat " + test::quote(repeat_seq) + " --map " + test::quote(m) + " --out " +
+                                    test::quote(out) + " --no-figure");
+    EXPECT_EQ(bad.exit_code, 1) << m;
+    EXPECT_NE(bad.err.find(part), std::string::npos) << bad.err;
+    EXPECT_FALSE(std::filesystem::exists(out));
+  }
+  EXPECT_EQ(test::run_drtr("repeat " + test::quote(repeat_seq)).exit_code, 2);
+}
+#endif
+
+}  // namespace
+}  // namespace drtr
