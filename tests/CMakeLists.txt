@@ -27,10 +27,8 @@ set(DRTR_ALL_TEST_SOURCES
   test_dro.cpp
   test_dro_pipeline.cpp
   test_map.cpp
-  test_map_sampling.cpp
   test_topometric_map.cpp
-  test_teach.cpp
-  test_localization.cpp)
+  test_teach_repeat.cpp)
 if(DRTR_BUILD_EXAMPLES)
   list(APPEND DRTR_ALL_TEST_SOURCES test_cli.cpp test_sim_sequence.cpp)  # run the drtr program
 endif()

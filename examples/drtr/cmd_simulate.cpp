@@ -33,6 +33,7 @@ struct SimulateArgs {
   double max_speed = 0;
   double gyro_bias = 0.002;
   int compression = 1;
+  int sub_rays = sim::RadarModelOptions{}.sub_rays;
 };
 
 sim::RouteVariant parse_variant(const SimulateArgs& a) {
@@ -110,6 +111,10 @@ void add_simulate_command(CLI::App& app, Context& context) {
   cmd->add_option("--gyro-bias", a->gyro_bias, "gyro bias [rad/s]")->capture_default_str();
   cmd->add_option("--png-compression", a->compression, "zlib level of the PNG scans, 0..9")
       ->capture_default_str();
+  cmd->add_option("--sub-rays", a->sub_rays,
+                  "rays per beam across its width, odd (fewer: faster, a coarser beam pattern)")
+      ->check(CLI::Range(1, 99))
+      ->capture_default_str();
   cmd->callback([a, &context] {
     sim::DriveOptions o;
     o.world = sim::world_kind_from_string(a->world);
@@ -126,6 +131,7 @@ void add_simulate_command(CLI::App& app, Context& context) {
     if (a->max_speed > 0) o.speed.max_speed = a->max_speed;
     o.gyro.bias = a->gyro_bias;
     o.radar.output_bits = 8;  // polar PNG sequences hold 8-bit intensities
+    o.radar.sub_rays = a->sub_rays;
     sim::OpenLoopDrive drive(o);
 
     BoreasSequenceWriter writer(a->out);
