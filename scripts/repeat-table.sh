@@ -21,11 +21,11 @@ for spec in "structured ras6 0" "offroad ras3 160" "corridor ras6 0"; do
   w="$out/$world"
   mkdir -p "$w"
   sim=(--world "$world" --seed "$seed" --sensor "$sensor" --duration "$duration" --no-figure)
-  [ -d "$w/teach/radar" ] || run simulate "${sim[@]}" --run 0 --out "$w/teach"
-  [ -d "$w/r0/radar" ] || run simulate "${sim[@]}" --run 1 --out "$w/r0"
-  [ -d "$w/r+1/radar" ] || run simulate "${sim[@]}" --run 2 --offset 1 --out "$w/r+1"
-  [ -d "$w/r-1/radar" ] || run simulate "${sim[@]}" --run 3 --offset -1 --out "$w/r-1"
-  [ -d "$w/rosc/radar" ] || run simulate "${sim[@]}" --run 4 --oscillate 1,40 --out "$w/rosc"
+  [ -f "$w/teach/simulation.json" ] || run simulate "${sim[@]}" --run 0 --out "$w/teach"
+  [ -f "$w/r0/simulation.json" ] || run simulate "${sim[@]}" --run 1 --out "$w/r0"
+  [ -f "$w/r+1/simulation.json" ] || run simulate "${sim[@]}" --run 2 --offset 1 --out "$w/r+1"
+  [ -f "$w/r-1/simulation.json" ] || run simulate "${sim[@]}" --run 3 --offset -1 --out "$w/r-1"
+  [ -f "$w/rosc/simulation.json" ] || run simulate "${sim[@]}" --run 4 --oscillate 1,40 --out "$w/rosc"
   for policy in similarity distance global; do
     [ -f "$w/map-$policy/manifest.json" ] || run teach "$w/teach" --map "$w/map-$policy" --policy "$policy" \
       --report "$w/teach-$policy.json" --no-figure

@@ -13,6 +13,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -439,7 +440,8 @@ Taught teach(sim::OpenLoopDrive& drive) {
 // A repeat 0.8 m to the right of a 12 s teach (standing 3 s, then about 36 m): every frame
 // localized within the targets against ground truth except two blank scans, which are
 // dead-reckoned and flagged, with re-acquisition on the next frame; the repeat drives on past the
-// end of the taught path, where its frames are flagged off the path and get no reference.
+// end of the taught path, where its frames are flagged off the path and get no reference. On one
+// frame, DRL's basin on these simulated submaps: 1 m and 3 deg.
 TEST(RepeatLocalizer, LocalizesARepeatSurvivesFailedFramesAndFlagsLeavingThePath) {
   sim::OpenLoopDrive teach_drive(quick_drive(sim::WorldKind::kStructured, 0, 0.0, 12.0));
   const Taught taught = teach(teach_drive);
@@ -451,6 +453,7 @@ TEST(RepeatLocalizer, LocalizesARepeatSurvivesFailedFramesAndFlagsLeavingThePath
   const SE2d T_world_end = taught.T_world_vertex.back();
   double se_long = 0, se_lat = 0, se_yaw = 0;
   int localized = 0, dead_reckoned = 0, off_path = 0, reacquired_after = -1;
+  bool checked_basin = false;
   for (int k = 0; k < repeat_drive.scan_count(); ++k) {
     ScanImagef scan = repeat_drive.scan(k);
     const bool is_blank = std::find(blank.begin(), blank.end(), k) != blank.end();
@@ -488,6 +491,33 @@ TEST(RepeatLocalizer, LocalizesARepeatSurvivesFailedFramesAndFlagsLeavingThePath
     se_yaw += error.angle() * error.angle();
     EXPECT_EQ(f.ref_time_us, taught.map.vertex(f.vertex).time_us);
     EXPECT_GT(f.covariance.determinant(), 0);
+    if (k == 40) {
+      checked_basin = true;
+      // (GN1)-(GN5) on simulated submaps: from 1 m and 3 deg off the truth in 8 directions, DRL
+      // on this frame's live image and vertex reaches the minimum it reaches from the truth
+      // (within 2 cm: the objective is flat at the cm scale), a few cm and under 0.15 deg from
+      // the truth.
+      LiveImage<float> M;
+      M.build(repeat.odometry().smoothed_scan(), repeat.odometry().T_map_first() * f.odometry.T_first_curr);
+      DirectLocalizer drl;
+      drl.set_submap(taught.map.vertex(f.vertex).submap);
+      LocalizerSummary at_truth;
+      const SE2d optimum = drl.localize(M, truth, at_truth);
+      ASSERT_TRUE(at_truth.converged());
+      for (int d = 0; d < 8; ++d) {
+        const double a = d * M_PI / 4;
+        const SE2d start = truth * SE2d::from_xytheta(std::cos(a), std::sin(a), (d % 2 ? 3.0 : -3.0) * M_PI / 180);
+        LocalizerSummary summary;
+        const SE2d T = drl.localize(M, start, summary);
+        EXPECT_TRUE(summary.converged()) << d << ": " << to_string(summary.status);
+        const SE2d e = truth.inverse() * T, to_optimum = optimum.inverse() * T;
+        EXPECT_LT(to_optimum.translation().norm(), 0.02) << d;  // the minimum reached from the truth
+        EXPECT_LT(e.translation().norm(), 0.04) << d;
+        EXPECT_LT(std::abs(e.angle()) * 180 / M_PI, 0.15) << d;
+        std::printf("basin %d: error %.4f m %.4f deg, from the optimum %.4f m\n", d, e.translation().norm(),
+                    e.angle() * 180 / M_PI, to_optimum.translation().norm());
+      }
+    }
   }
   ASSERT_GT(localized, 30);
   const double rms_long = std::sqrt(se_long / localized), rms_lat = std::sqrt(se_lat / localized);
@@ -501,6 +531,7 @@ TEST(RepeatLocalizer, LocalizesARepeatSurvivesFailedFramesAndFlagsLeavingThePath
   EXPECT_EQ(dead_reckoned, 2);
   EXPECT_EQ(reacquired_after, blank.back() + 1);
   EXPECT_GT(off_path, 2);
+  EXPECT_TRUE(checked_basin);
 }
 
 TEST(RepeatLocalizer, RefusesAnotherSensorsMapAndABadStart) {
@@ -514,6 +545,31 @@ TEST(RepeatLocalizer, RefusesAnotherSensorsMapAndABadStart) {
                ErrorCode::kInvalidArgument, {"initial vertex"});
   expect_error([&] { RepeatLocalizer<float> r(TopometricMap("RAS6"), sensor_parameters<RAS6>()); },
                ErrorCode::kInvalidArgument, {"no vertices"});
+
+  // Standing at the taught start: the first frame acquires; with a jump limit of 0.1 mm every
+  // later correction is refused as inconsistent with the odometry, and with an impossible
+  // conditioning demand every solve is refused as ill-conditioned. Neither gives a pose.
+  sim::OpenLoopDrive still(quick_drive(sim::WorldKind::kStructured, 1, 0.3, 2.0));
+  const std::vector<GyroSample> gyro = still.gyro();
+  RepeatOptions strict;
+  strict.max_jump_m = 1e-4;
+  strict.max_jump_deg = 1e-4;
+  strict.jump_growth = strict.jump_growth_deg = 0;
+  RepeatOptions conditioned;
+  conditioned.localizer.min_information_ratio = 0.9999;
+  RepeatLocalizer<float> jumpy(taught.map, still.options().sensor, strict);
+  RepeatLocalizer<float> picky(taught.map, still.options().sensor, conditioned);
+  int jumps = 0;
+  for (int k = 0; k < still.scan_count(); ++k) {
+    const ScanImagef scan = still.scan(k);
+    const RepeatFrame a = jumpy.process(scan, &gyro), b = picky.process(scan, &gyro);
+    EXPECT_EQ(a.localized, k == 0) << k << ": " << a.message;
+    if (k > 0 && (a.flags & kRepeatJump)) ++jumps;
+    EXPECT_FALSE(b.localized) << k;
+    EXPECT_TRUE(b.flags & kRepeatLocalizerFailed) << k;
+    EXPECT_NE(b.message.find("ill-conditioned"), std::string::npos) << b.message;
+  }
+  EXPECT_EQ(jumps, still.scan_count() - 1);
 }
 
 #ifdef DRTR_PROGRAM

@@ -164,6 +164,21 @@ TEST(TopometricMap, NextPreviousAndNearestAlongThePath) {
   // The window is in path length: from vertex 0 with a 6 m window only vertices 0-3 are seen.
   EXPECT_EQ(map.nearest_vertex_along_path(SE2d::from_xytheta(30, 0, 0), 0, NearestVertexQuery{6.0, 2.0}), 3);
   EXPECT_EQ(map.nearest_vertex_along_path(SE2d::from_xytheta(30.9, 0, 0), 14), 15);
+  // Neighbours beyond the window are still candidates: a 6 m window from vertex 0, a pose at
+  // vertex 1 (2 m) is found, and so is the next vertex of a sparse chain.
+  TopometricMap sparse("RAS6");
+  for (int k = 0; k < 3; ++k) {
+    MapVertex v;
+    v.id = k;
+    v.time_us = k + 1;
+    v.T_map_vertex = SE2d::from_xytheta(30.0 * k, 0, 0);
+    v.arclength_m = 30.0 * k;
+    sparse.add_vertex(v);
+    if (k > 0) sparse.add_edge(MapEdge{k - 1, k, SE2d::from_xytheta(30, 0, 0), Eigen::Matrix3d::Identity()});
+  }
+  EXPECT_EQ(sparse.nearest_vertex_along_path(SE2d::from_xytheta(24, 0, 0), 0), 1);
+  EXPECT_EQ(sparse.nearest_vertex_along_path(SE2d::from_xytheta(56, 0, 0), 0), 1);  // two ahead: not seen
+  EXPECT_EQ(sparse.nearest_vertex_along_path(SE2d::from_xytheta(56, 0, 0), 1), 2);
   expect_error([&] { map.nearest_vertex_along_path(east, 43); }, ErrorCode::kInvalidArgument, {"no vertex 43"});
   expect_error([&] { map.nearest_vertex(SE2d::from_xytheta(NAN, 0, 0)); }, ErrorCode::kInvalidArgument,
                {"not finite"});

@@ -4,11 +4,12 @@
 //
 //   (GN1) at T_k: H = sum w J^T J, g = sum w J^T e over the gated voxels (localization_problem.hpp
 //         R1-R4); delta = -H^-1 g (LDLT); T_(k+1) = T_k exp(delta).
-//   (GN1b) a step that raises the cost is halved, at most max_step_halvings times (free: the
-//         specification's plain Gauss-Newton cycles between two iterates a few mm apart where the
-//         bilinear interpolant has a kink).
-//   (GN2) stop when |delta| (as taken) < step_tolerance (1e-3, the norm of (m, m, rad)): converged; after
+//   (GN2) stop when |delta| < step_tolerance (1e-3, the norm of (m, m, rad)): converged; after
 //         max_iterations (15): not converged.
+//   (GN2b) free: a step below kink_tolerance_factor x step_tolerance (1 cm) after which the cost
+//         is back at least at its value two iterations before is a 2-cycle between iterates a
+//         few mm apart, where the bilinear interpolant has a kink: converged (plain Gauss-Newton
+//         would cycle until max_iterations).
 //   (GN3) covariance = H^-1 at the solution (the inverse Gauss-Newton Hessian), in the tangent of
 //         T_vertex_live (x, y, theta), right perturbation.
 //   (GN4) conditioning: the translation block of H^-1's inverse, i.e. the information about
@@ -24,6 +25,7 @@
 #include <Eigen/Eigenvalues>
 
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include "drtr/core/error.hpp"
@@ -37,14 +39,16 @@ namespace drtr {
 struct DirectLocalizerOptions {
   LocalizationProblemOptions problem;  ///< sigma_m 0.1, k_r 0.0005, max range 70 m
   int max_iterations = 15;             ///< (GN2)
-  int max_step_halvings = 4;           ///< (GN1b) >= 0
+  /// (GN2b) steps below this x step_tolerance that bring the cost back to where it was two
+  /// iterations before: converged (cycling at the interpolant's resolution)
+  double kink_tolerance_factor = 10.0;
   double step_tolerance = 1e-3;        ///< (GN2) |delta| [m, m, rad]
   int min_voxels = 100;                ///< fewer gated-in voxels: kTooFewVoxels
   double min_information_ratio = 1e-3; ///< (GN4)
   double min_correlation = 0.3;        ///< (GN5) a poorer match at the solution: kPoorMatch
   void validate() const {
     problem.validate();
-    ensure(max_iterations >= 1 && max_step_halvings >= 0 && std::isfinite(step_tolerance) && step_tolerance > 0 && min_voxels >= 3 &&
+    ensure(max_iterations >= 1 && kink_tolerance_factor >= 1 && std::isfinite(step_tolerance) && step_tolerance > 0 && min_voxels >= 3 &&
                std::isfinite(min_information_ratio) && min_information_ratio >= 0 &&
                std::isfinite(min_correlation) && min_correlation <= 1,
            ErrorCode::kInvalidArgument,
@@ -106,6 +110,7 @@ class DirectLocalizer {
     LocalizationEvaluation ev = problem_.evaluate(M, T);
     summary.initial_cost = ev.cost;
     summary.status = LocalizerStatus::kNoConvergence;
+    double cost_two_back = std::numeric_limits<double>::infinity();
     for (int it = 0; it < options_.max_iterations; ++it) {
       if (ev.used < options_.min_voxels) {
         summary.status = LocalizerStatus::kTooFewVoxels;
@@ -117,25 +122,22 @@ class DirectLocalizer {
         summary.status = LocalizerStatus::kNumericalFailure;
         break;
       }
-      // (GN1b) backtracking: halve a step that raises the cost (bilinear sampling has kinks at
-      // pixel borders, where a full step can overshoot and the iterates cycle)
-      double scale = 1.0;
-      SE2<double> T_next = T * SE2<double>::exp(delta);
-      LocalizationEvaluation ev_next = problem_.evaluate(M, T_next);
-      for (int h = 0; h < options_.max_step_halvings && ev_next.used >= options_.min_voxels &&
-                      ev_next.cost > ev.cost;
-           ++h) {
-        scale *= 0.5;
-        T_next = T * SE2<double>::exp(scale * delta);
-        ev_next = problem_.evaluate(M, T_next);
-      }
-      T = T_next;
-      ev = ev_next;
+      T = T * SE2<double>::exp(delta);
       summary.iterations = it + 1;
-      if (scale * delta.norm() < options_.step_tolerance) {  // (GN2)
+      const double previous_cost = ev.cost;
+      ev = problem_.evaluate(M, T);
+      if (delta.norm() < options_.step_tolerance) {  // (GN2)
         summary.status = LocalizerStatus::kConverged;
         break;
       }
+      // (GN2b) cycling between iterates a few tolerances apart (kinks of the bilinear
+      // interpolant): back at the cost of two iterations ago
+      const bool small = delta.norm() < options_.kink_tolerance_factor * options_.step_tolerance;
+      if (small && it >= 1 && ev.cost >= cost_two_back) {
+        summary.status = LocalizerStatus::kConverged;
+        break;
+      }
+      cost_two_back = previous_cost;
     }
     summary.last = ev;
     summary.final_cost = ev.cost;

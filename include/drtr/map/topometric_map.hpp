@@ -15,7 +15,8 @@
 // drift on the simulator, a few tenths of a percent and deg per 100 m, with margin.)
 //
 // Queries: next(k) / previous(k) follow the edges; nearest_vertex_along_path(T, hint, query)
-// chooses, among vertices within query.window_m of path length of the hint vertex, the one that
+// chooses, among vertices within query.window_m of path length of the hint vertex and the hint's
+// previous and next vertices (however far apart the policy placed them), the one that
 // minimises |p_k - p|^2 + (heading_weight_m * angle(theta_k - theta))^2 (so that where the path
 // passes the same place twice the one the robot is on is chosen); nearest_vertex(T) does so over
 // the whole map.
@@ -23,6 +24,7 @@
 
 #include <Eigen/Core>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -198,7 +200,11 @@ class TopometricMap {
     const double s0 = vertex(hint).arclength_m;
     ensure(query.window_m >= 0 && query.heading_weight_m >= 0, ErrorCode::kInvalidArgument,
            "nearest vertex: window and heading weight must be >= 0");
-    return nearest(T_map_pose, s0 - query.window_m, s0 + query.window_m, query.heading_weight_m);
+    // The hint's neighbours are always candidates, however far apart the policy placed them.
+    double lo = s0 - query.window_m, hi = s0 + query.window_m;
+    if (const auto p = previous(hint)) lo = std::min(lo, vertex(*p).arclength_m);
+    if (const auto n = next(hint)) hi = std::max(hi, vertex(*n).arclength_m);
+    return nearest(T_map_pose, lo, hi, query.heading_weight_m);
   }
   /// The vertex nearest to T_map_pose over the whole map (for a start without a known vertex).
   int nearest_vertex(const SE2<double>& T_map_pose, const NearestVertexQuery& query = {}) const {
