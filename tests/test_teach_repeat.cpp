@@ -514,8 +514,6 @@ TEST(RepeatLocalizer, LocalizesARepeatSurvivesFailedFramesAndFlagsLeavingThePath
         EXPECT_LT(to_optimum.translation().norm(), 0.02) << d;  // the minimum reached from the truth
         EXPECT_LT(e.translation().norm(), 0.04) << d;
         EXPECT_LT(std::abs(e.angle()) * 180 / M_PI, 0.15) << d;
-        std::printf("basin %d: error %.4f m %.4f deg, from the optimum %.4f m\n", d, e.translation().norm(),
-                    e.angle() * 180 / M_PI, to_optimum.translation().norm());
       }
     }
   }

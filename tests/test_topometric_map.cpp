@@ -109,6 +109,19 @@ TEST(GlobalVoxelMap, PlacesVoxelsByPoseAndAveragesThem) {
   EXPECT_TRUE(std::is_sorted(g.voxels().begin(), g.voxels().end(), [](const Voxel& x, const Voxel& y) {
     return x.i != y.i ? x.i < y.i : x.j < y.j;
   }));
+  // (GV3): cut around a vertex at (2, 0) heading +90 deg, radius 2.5 m: the map origin (0, 0) is
+  // at (0, 2) in the vertex frame (2 m to its right) -> voxel (0, 2); (-1, 0) at x = 1 -> (0, 1);
+  // (-2, 0) is the vertex itself -> (0, 0); (-2, 1) at (2, 1), 1 m ahead -> (-1, 0); (3, -3) is
+  // farther than 2.5 m.
+  const VoxelSubmap cut = global.crop(SE2d::from_xytheta(2.0, 0.0, M_PI / 2), 2.5);
+  std::map<std::pair<int, int>, float> near;
+  for (const Voxel& v : cut.voxels()) near[{v.i, v.j}] = v.intensity;
+  ASSERT_EQ(near.size(), 4u);
+  EXPECT_FLOAT_EQ(near.at({-1, 0}), 4.0f);
+  EXPECT_FLOAT_EQ(near.at({0, 2}), 3.0f);
+  EXPECT_FLOAT_EQ(near.at({0, 1}), 8.0f);
+  EXPECT_FLOAT_EQ(near.at({0, 0}), 6.0f);
+  EXPECT_EQ(cut.half(), 2);
   expect_error([] { VoxelSubmap(1.0, 2, {{3, 0, 1.0f}}); }, ErrorCode::kInvalidArgument, {"outside the grid"});
 }
 

@@ -4,12 +4,12 @@
 //
 //   (GN1) at T_k: H = sum w J^T J, g = sum w J^T e over the gated voxels (localization_problem.hpp
 //         R1-R4); delta = -H^-1 g (LDLT); T_(k+1) = T_k exp(delta).
-//   (GN2) stop when |delta| < step_tolerance (1e-3, the norm of (m, m, rad)): converged; after
-//         max_iterations (15): not converged.
-//   (GN2b) free: a step below kink_tolerance_factor x step_tolerance (1 cm) after which the cost
-//         is back at least at its value two iterations before is a 2-cycle between iterates a
-//         few mm apart, where the bilinear interpolant has a kink: converged (plain Gauss-Newton
-//         would cycle until max_iterations).
+//   (GN1b) free: once a step points back against the previous one (negative dot product) the
+//         steps are halved, and halved again at every further reversal; the plain Gauss-Newton
+//         cycles there between two iterates 1-2 cm apart, across a kink of the bilinear
+//         interpolant, until the iteration limit.
+//   (GN2) stop when the step taken is below step_tolerance (1e-3, the norm of (m, m, rad)):
+//         converged; after max_iterations (15): not converged.
 //   (GN3) covariance = H^-1 at the solution (the inverse Gauss-Newton Hessian), in the tangent of
 //         T_vertex_live (x, y, theta), right perturbation.
 //   (GN4) conditioning: the translation block of H^-1's inverse, i.e. the information about
@@ -39,16 +39,13 @@ namespace drtr {
 struct DirectLocalizerOptions {
   LocalizationProblemOptions problem;  ///< sigma_m 0.1, k_r 0.0005, max range 70 m
   int max_iterations = 15;             ///< (GN2)
-  /// (GN2b) steps below this x step_tolerance that bring the cost back to where it was two
-  /// iterations before: converged (cycling at the interpolant's resolution)
-  double kink_tolerance_factor = 10.0;
   double step_tolerance = 1e-3;        ///< (GN2) |delta| [m, m, rad]
   int min_voxels = 100;                ///< fewer gated-in voxels: kTooFewVoxels
   double min_information_ratio = 1e-3; ///< (GN4)
   double min_correlation = 0.3;        ///< (GN5) a poorer match at the solution: kPoorMatch
   void validate() const {
     problem.validate();
-    ensure(max_iterations >= 1 && kink_tolerance_factor >= 1 && std::isfinite(step_tolerance) && step_tolerance > 0 && min_voxels >= 3 &&
+    ensure(max_iterations >= 1 && std::isfinite(step_tolerance) && step_tolerance > 0 && min_voxels >= 3 &&
                std::isfinite(min_information_ratio) && min_information_ratio >= 0 &&
                std::isfinite(min_correlation) && min_correlation <= 1,
            ErrorCode::kInvalidArgument,
@@ -110,7 +107,8 @@ class DirectLocalizer {
     LocalizationEvaluation ev = problem_.evaluate(M, T);
     summary.initial_cost = ev.cost;
     summary.status = LocalizerStatus::kNoConvergence;
-    double cost_two_back = std::numeric_limits<double>::infinity();
+    double damping = 1.0;
+    Eigen::Vector3d previous_step = Eigen::Vector3d::Zero();
     for (int it = 0; it < options_.max_iterations; ++it) {
       if (ev.used < options_.min_voxels) {
         summary.status = LocalizerStatus::kTooFewVoxels;
@@ -122,22 +120,18 @@ class DirectLocalizer {
         summary.status = LocalizerStatus::kNumericalFailure;
         break;
       }
-      T = T * SE2<double>::exp(delta);
+      // (GN1b) a step that reverses the previous one is a cycle across a kink of the bilinear
+      // interpolant: from then on steps are damped, by another half at every reversal
+      if (it > 0 && delta.dot(previous_step) < 0) damping *= 0.5;
+      const Eigen::Vector3d step = damping * delta;
+      T = T * SE2<double>::exp(step);
       summary.iterations = it + 1;
-      const double previous_cost = ev.cost;
       ev = problem_.evaluate(M, T);
-      if (delta.norm() < options_.step_tolerance) {  // (GN2)
+      previous_step = step;
+      if (step.norm() < options_.step_tolerance) {  // (GN2)
         summary.status = LocalizerStatus::kConverged;
         break;
       }
-      // (GN2b) cycling between iterates a few tolerances apart (kinks of the bilinear
-      // interpolant): back at the cost of two iterations ago
-      const bool small = delta.norm() < options_.kink_tolerance_factor * options_.step_tolerance;
-      if (small && it >= 1 && ev.cost >= cost_two_back) {
-        summary.status = LocalizerStatus::kConverged;
-        break;
-      }
-      cost_two_back = previous_cost;
     }
     summary.last = ev;
     summary.final_cost = ev.cost;

@@ -6,11 +6,12 @@
 //   2. predict: T_map_pred = T_map_(k-1) F_k.T_prev_curr (the first frame: the pose of the initial
 //      vertex, by default the first; a rough start is enough);
 //   3. vertex: the one nearest to T_map_pred along the path from the last one (topometric_map.hpp);
-//      none within off_path_m: the frame is off the taught path (dead-reckoned, flagged, no
-//      localization attempted; a map of one vertex, the fused global map, has no path: there DRL's
-//      voxel count alone decides);
+//      farther than off_path_m from the taught path (the polyline of the vertices around it): the
+//      frame is off the path (dead-reckoned, flagged, no localization attempted; a map of one
+//      vertex has no path: there DRL's voxel count alone decides);
 //   4. DRL from T_init = T_map_vertex^-1 T_map_pred on the live image of DRO's smoothed scan
-//      (live_image.hpp, direct_localizer.hpp);
+//      (live_image.hpp, direct_localizer.hpp); until the first success, from T_init turned by each
+//      of acquisition_headings_deg, keeping the best match (a rough start);
 //   5. accept when DRL converged, well conditioned, with enough voxels, and (once localized) the
 //      correction |T_init^-1 T*| is within max_jump_m + jump_growth d and max_jump_deg +
 //      jump_growth_deg d, d the distance dead-reckoned since the last accepted frame:
@@ -47,10 +48,15 @@ struct RepeatOptions {
   double jump_growth = 0.05;        ///< [m/m] step 5: tolerance added per metre dead-reckoned
   double jump_growth_deg = 0.2;     ///< [deg/m] step 5: the same for the heading
   OdometryNoise dead_reckoning_noise;  ///< covariance growth while dead-reckoning
+  /// [deg] step 4 before the first localization: the rough start's heading is tried turned by
+  /// each of these (DRL's basin is about 3 deg); the best match wins
+  std::vector<double> acquisition_headings_deg = {0.0, 4.0, -4.0, 8.0, -8.0, 12.0, -12.0};
   void validate() const {
     live_image.validate();
     localizer.validate();
     dead_reckoning_noise.validate();
+    ensure(!acquisition_headings_deg.empty(), ErrorCode::kInvalidArgument,
+           "repeat options: at least one acquisition heading (0 for none)");
     ensure(initial_vertex >= 0 && std::isfinite(off_path_m) && off_path_m > 0 && std::isfinite(max_jump_m) &&
                max_jump_m > 0 && std::isfinite(max_jump_deg) && max_jump_deg > 0 &&
                std::isfinite(jump_growth) && jump_growth >= 0 && std::isfinite(jump_growth_deg) &&
@@ -126,10 +132,10 @@ class RepeatLocalizer {
     const MapVertex& v = map_.vertex(vertex);
     const SE2<double> T_init = v.T_map_vertex.inverse() * T_pred;
     bool accepted = false;
-    if (map_.size() > 1 && T_init.translation().norm() > options_.off_path_m) {
+    const double off = map_.size() > 1 ? map_.distance_to_path(T_pred.translation(), vertex) : 0.0;
+    if (off > options_.off_path_m) {
       out.flags |= kRepeatOffPath;
-      out.message = "off the taught path: the nearest vertex is " +
-                    std::to_string(T_init.translation().norm()) + " m away";
+      out.message = "off the taught path by " + std::to_string(off) + " m";
     } else if (f.failed()) {
       out.flags |= kRepeatOdometryFailed;
       out.message = "odometry failed: " + f.message;
@@ -142,7 +148,8 @@ class RepeatLocalizer {
       image_.build(odometry_.smoothed_scan(), odometry_.T_map_first() * f.T_first_curr, options_.live_image);
       const auto t2 = clock::now();
       out.timings.image_ms = ms(t1, t2);
-      const SE2<double> T_loc = localizer_.localize(image_, T_init, out.localizer);  // 4.
+      const SE2<double> T_loc = acquired_ ? localizer_.localize(image_, T_init, out.localizer)  // 4.
+                                          : acquire(T_init, out.localizer);
       out.timings.localize_ms = ms(t2, clock::now());
       const SE2<double> correction = T_init.inverse() * T_loc;  // 5.
       const double tol_m = options_.max_jump_m + options_.jump_growth * dead_reckoned_m_;
@@ -186,6 +193,23 @@ class RepeatLocalizer {
   }
 
  private:
+  // 4. before the first localization: DRL from the prediction turned by each of the acquisition
+  // headings; the converged solution that matches best (R5) wins.
+  SE2<double> acquire(const SE2<double>& T_init, LocalizerSummary& best) {
+    SE2<double> T_best = T_init;
+    bool found = false;
+    for (const double deg : options_.acquisition_headings_deg) {
+      LocalizerSummary summary;
+      const SE2<double> T = localizer_.localize(image_, T_init * SE2<double>(deg * M_PI / 180, Eigen::Vector2d::Zero()), summary);
+      if (!found || (summary.converged() && (!best.converged() || summary.last.correlation > best.last.correlation))) {
+        T_best = T;
+        best = summary;
+        found = true;
+      }
+    }
+    return T_best;
+  }
+
   static double ms(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
     return std::chrono::duration<double, std::milli>(b - a).count();
   }

@@ -35,8 +35,9 @@
 
 namespace drtr {
 
-/// kGlobal: the comparison's baseline (global_voxel_map.hpp): one vertex at the first frame whose
-/// submap fuses every frame's.
+/// kGlobal: the comparison's baseline (global_voxel_map.hpp): every frame's voxel submap fused
+/// into one global map by the teach odometry; vertices as the distance policy places them with
+/// global_spacing_m, each holding the global map cut to the submap radius around it (GV3).
 enum class SubmapPolicyKind { kSimilarity, kDistance, kGlobal };
 
 inline const char* to_string(SubmapPolicyKind k) {
@@ -55,6 +56,7 @@ struct TeachOptions {
   /// SIM2; 4 on RAS3 (0.05 m), so that the score costs the same on both.
   double similarity_resolution_m = 0.2;
   OdometryNoise odometry_noise;          ///< edge covariance (E-Q)
+  double global_spacing_m = 10.0;        ///< [m] kGlobal: vertex spacing (30 deg turns too)
 };
 
 /// What add_frame() did.
@@ -75,7 +77,9 @@ class TeachMapBuilder {
   TeachMapBuilder(const std::string& sensor, const TeachOptions& options = {})
       : options_(options),
         similarity_policy_(options.similarity),
-        distance_policy_(options.distance),
+        distance_policy_(options.policy == SubmapPolicyKind::kGlobal
+                             ? DistancePolicy::Options{options.global_spacing_m, options.distance.angle_deg}
+                             : options.distance),
         edge_(options.odometry_noise),
         map_(sensor),
         global_(options.voxel.voxel_m) {
@@ -87,7 +91,9 @@ class TeachMapBuilder {
     a["policy"] = to_string(options.policy);
     if (options.policy == SubmapPolicyKind::kSimilarity)
       a["tau"] = std::to_string(options.similarity.tau);
-    else if (options.policy == SubmapPolicyKind::kDistance) {
+    else if (options.policy == SubmapPolicyKind::kGlobal)
+      a["global_spacing_m"] = std::to_string(options.global_spacing_m);
+    else {
       a["spacing_m"] = std::to_string(options.distance.spacing_m);
       a["angle_deg"] = std::to_string(options.distance.angle_deg);
     }
@@ -95,10 +101,11 @@ class TeachMapBuilder {
   }
 
   const TeachOptions& options() const { return options_; }
-  /// The map so far (kGlobal: its one submap fused up to the last frame).
+  /// The map so far (kGlobal: the vertices' cuts of the global map fused up to the last frame).
   const TopometricMap& map() const {
-    if (global_dirty_ && !map_.empty()) {
-      map_.set_submap(0, global_.to_submap());
+    if (global_dirty_) {
+      for (const MapVertex& v : map_.vertices())
+        map_.set_submap(v.id, global_.crop(v.T_map_vertex, options_.voxel.radius_m));
       global_dirty_ = false;
     }
     return map_;
@@ -117,7 +124,10 @@ class TeachMapBuilder {
     if (frames_++ > 0) edge_.add(frame.T_prev_curr);  // 1.
     step.vertex = map_.size() - 1;
     if (frame.failed() || M.empty()) return step;
-    if (options_.policy == SubmapPolicyKind::kGlobal) return add_to_global(frame, M, T_map_radar);
+    if (options_.policy == SubmapPolicyKind::kGlobal) {
+      global_.add(VoxelSubmap::from_smoothed_scan(M, T_map_radar, options_.voxel), frame.T_first_curr);
+      global_dirty_ = true;
+    }
     bool create = map_.empty();  // 2.
     std::optional<SimilarityImage<Scalar>> patch;
     if (!create) {  // 3.
@@ -133,7 +143,7 @@ class TeachMapBuilder {
           active_patch_ = std::move(*patch);
           active_centre_ = centre;
         }
-      } else {
+      } else {  // kDistance, kGlobal
         create = distance_policy_.should_create(edge_.T_vertex_current());
       }
     } else if (options_.policy == SubmapPolicyKind::kSimilarity) {
@@ -145,7 +155,8 @@ class TeachMapBuilder {
     v.time_us = frame.time_us;
     v.T_map_vertex = frame.T_first_curr;
     v.arclength_m = map_.empty() ? 0.0 : map_.vertices().back().arclength_m + edge_.distance();
-    v.submap = VoxelSubmap::from_smoothed_scan(M, T_map_radar, options_.voxel);
+    if (options_.policy != SubmapPolicyKind::kGlobal)  // kGlobal: cut from the fused map in map()
+      v.submap = VoxelSubmap::from_smoothed_scan(M, T_map_radar, options_.voxel);
     map_.add_vertex(std::move(v));
     if (map_.size() > 1)
       map_.add_edge(MapEdge{map_.size() - 2, map_.size() - 1, edge_.T_vertex_current(), edge_.covariance()});
@@ -167,22 +178,6 @@ class TeachMapBuilder {
   }
 
  private:
-  // kGlobal: (GV1)-(GV2) of global_voxel_map.hpp; vertex 0 at the first frame.
-  TeachStep add_to_global(const OdometryFrame& frame, const SmoothedScan<Scalar>& M, const SE2<double>& T_map_radar) {
-    TeachStep step;
-    global_.add(VoxelSubmap::from_smoothed_scan(M, T_map_radar, options_.voxel), frame.T_first_curr);
-    global_dirty_ = true;
-    if (map_.empty()) {
-      MapVertex v;
-      v.time_us = frame.time_us;
-      v.T_map_vertex = frame.T_first_curr;
-      map_.add_vertex(std::move(v));
-      step.created = true;
-    }
-    step.vertex = 0;
-    return step;
-  }
-
   TeachOptions options_;
   SimilarityPolicy similarity_policy_;
   DistancePolicy distance_policy_;

@@ -206,6 +206,26 @@ class TopometricMap {
     if (const auto n = next(hint)) hi = std::max(hi, vertex(*n).arclength_m);
     return nearest(T_map_pose, lo, hi, query.heading_weight_m);
   }
+  /// [m] distance from p to the taught path near vertex `around`: the polyline through the
+  /// vertices up to `span` edges before and after it.
+  double distance_to_path(const Eigen::Vector2d& p, int around, int span = 2) const {
+    int first = around, last = around;
+    for (int k = 0; k < span; ++k) {
+      if (const auto q = previous(first)) first = *q;
+      if (const auto n = next(last)) last = *n;
+    }
+    double best = (p - vertex(first).T_map_vertex.translation()).norm();
+    for (int a = first; a != last;) {
+      const int b = *next(a);
+      const Eigen::Vector2d u = vertex(a).T_map_vertex.translation(), v = vertex(b).T_map_vertex.translation();
+      const Eigen::Vector2d d = v - u;
+      const double t = d.squaredNorm() > 0 ? std::clamp((p - u).dot(d) / d.squaredNorm(), 0.0, 1.0) : 0.0;
+      best = std::min(best, (p - (u + t * d)).norm());
+      a = b;
+    }
+    return best;
+  }
+
   /// The vertex nearest to T_map_pose over the whole map (for a start without a known vertex).
   int nearest_vertex(const SE2<double>& T_map_pose, const NearestVertexQuery& query = {}) const {
     ensure(!vertices_.empty(), ErrorCode::kInvalidArgument, "nearest vertex: the map is empty");
