@@ -2,8 +2,9 @@
 # The localization tables of the README (issue 6, points 4 and 5), on the simulator:
 #   per world (structured RAS6, offroad RAS3, corridor RAS6): a nominal teach (run 0), and repeats
 #   at 0 m, +1 m, -1 m lateral offset and oscillating 1 m across the path (runs 1-4); the teach
-#   made into three maps (similarity submaps, distance submaps 1.5 m / 30 deg, one global fused
-#   map); every repeat localized against every map with the same DRL (`drtr repeat`).
+#   made into three maps (similarity submaps, distance submaps 1.5 m / 30 deg, one global map
+#   fused from every frame by the teach odometry, cut around vertices every 10 m); every repeat
+#   localized against every map with the same DRL (`drtr repeat`). Takes about 20 minutes.
 # Usage: scripts/repeat-table.sh [OUT_DIR] (default /tmp/drtr-repeat-table); needs a Release build
 # (bash scripts/run-tests.sh, or cmake --build build/release). Prints the two tables (markdown).
 set -euo pipefail
@@ -56,10 +57,11 @@ def pooled(world, policy):
     cov = sum((a - mo) * (b - me) for a, b in zip(offs, laterr))
     va = sum((a - mo) ** 2 for a in offs); vb = sum((b - me) ** 2 for b in laterr)
     corr = cov / math.sqrt(va * vb) if va > 0 and vb > 0 else float("nan")
+    slope = cov / va if va > 0 else float("nan")  # lateral error per metre of lateral offset
     return dict(lon=math.sqrt(lon / n), lat=math.sqrt(lat / n), yaw=math.sqrt(yaw / n), fails=fails, frames=frames,
-                corr=corr, ms=sum(loc_ms) / len(loc_ms))
+                corr=corr, slope=slope, ms=sum(loc_ms) / len(loc_ms))
 print("Table 1: similarity submaps, per repeat (RMS longitudinal / lateral [cm], yaw [deg], failures of frames)\n")
-print("| world, sensor | " + " | ".join(name for _, name in repeats) + " | error-offset correlation |")
+print("| world, sensor | " + " | ".join(name for _, name in repeats) + " | lateral error vs offset (pooled) |")
 print("|---|" + "---|" * (len(repeats) + 1))
 for world, sensor in worlds:
     cells = []
@@ -67,7 +69,7 @@ for world, sensor in worlds:
         j = load(os.path.join(out, world, f"{r}-similarity.json")); e = j["errors"]
         cells.append(f"{100*e['rms_longitudinal_m']:.1f} / {100*e['rms_lateral_m']:.1f} cm, {e['rms_yaw_deg']:.3f} deg, {j['failures']}/{j['frames']}")
     p = pooled(world, "similarity")
-    print(f"| {world}, {sensor} | " + " | ".join(cells) + f" | {p['corr']:+.2f} |")
+    print(f"| {world}, {sensor} | " + " | ".join(cells) + f" | r = {p['corr']:+.2f}, {1000*p['slope']:+.1f} mm/m |")
 print("\nTable 2: the same repeats (pooled) against three maps of the same teach, one DRL\n")
 print("| world, sensor | map | submaps | bytes | RMS long [cm] | RMS lat [cm] | RMS yaw [deg] | failures | localization [ms/frame] |")
 print("|---|---|---|---|---|---|---|---|---|")
