@@ -1,4 +1,5 @@
 find_package(CLI11 REQUIRED)
+find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 
@@ -10,5 +11,6 @@ add_executable(drtr
   drtr/cmd_doppler.cpp
   drtr/cmd_odometry.cpp
   drtr/cmd_teach.cpp
-  drtr/cmd_repeat.cpp)
-target_link_libraries(drtr PRIVATE drtr::drtr drtr_project_options CLI11::CLI11 PkgConfig::CAIRO)
+  drtr/cmd_repeat.cpp
+  drtr/cmd_demo.cpp)
+target_link_libraries(drtr PRIVATE drtr::drtr drtr_project_options CLI11::CLI11 PkgConfig::CAIRO Threads::Threads)

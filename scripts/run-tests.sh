@@ -25,8 +25,9 @@ cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DDRTR_SANIT
       -DDRTR_INSTALL=OFF -DDRTR_WERROR=ON -DDRTR_REQUIRE_DATA=ON >/dev/null
 cmake --build build/asan -j "$jobs"
 # Not here, only in the Release stage: the end-to-end behaviour checks on long simulated drives
-# (their code paths run under the sanitizers in the shorter tests; instrumented they take minutes).
-release_only='^TeachMapBuilder\.SimilarityPolicyIsDenserWhereTheSceneChanges$'
+# and closed-loop missions (their code paths run under the sanitizers in the shorter tests of the
+# same modules; instrumented they take minutes each).
+release_only='^(TeachMapBuilder\.SimilarityPolicyIsDenserWhereTheSceneChanges|RepeatLocalizer\.LocalizesARepeatSurvivesFailedFramesAndFlagsLeavingThePath|CliRepeat\..*|Mission\.(Tracks|Survives).*|CliDemo\..*)$'
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
   LSAN_OPTIONS=suppressions="$PWD/tests/lsan.supp" \
   ctest --test-dir build/asan --output-on-failure -j "$jobs" -E "$release_only"

@@ -28,7 +28,9 @@ set(DRTR_ALL_TEST_SOURCES
   test_dro_pipeline.cpp
   test_map.cpp
   test_topometric_map.cpp
-  test_teach_repeat.cpp)
+  test_teach_repeat.cpp
+  test_control.cpp
+  test_mission.cpp)
 if(DRTR_BUILD_EXAMPLES)
   list(APPEND DRTR_ALL_TEST_SOURCES test_cli.cpp test_sim_sequence.cpp)  # run the drtr program
 endif()

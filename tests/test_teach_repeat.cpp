@@ -301,22 +301,38 @@ TEST(LiveImage, IsTheBlurredNormalisedPatchAroundTheLiveRadar) {
   EXPECT_GT(checked, 50);
   double v, b2, dx, dy;
   EXPECT_FALSE(M.sample(80.0, 0.0, v, b2, dx, dy));
-  // (L5): the profile holds the first strong return; what lies well behind it is occluded.
-  int hits = 0;
-  for (std::size_t k = 0; k < M.occlusion_profile().size(); ++k) {
+  // (L5): the profile holds the first strong return; what lies well behind it is occluded where
+  // the live image is dark, seen where it is not; in front of it nothing is occluded.
+  int hits = 0, hidden = 0, seen_behind = 0;
+  const std::size_t sectors = M.occlusion_profile().size();
+  for (std::size_t k = 0; k < sectors; ++k) {
     const double r = M.occlusion_profile()[k];
     if (!std::isfinite(r)) continue;
     ++hits;
-    const double a = 2 * M_PI * (static_cast<double>(k) + 0.5) / static_cast<double>(M.occlusion_profile().size());
-    EXPECT_FALSE(M.occluded(r + 1.0, a));
-    EXPECT_TRUE(M.occluded(r + 3.5, a));
     EXPECT_GE(r, 3.0);
+    const double a = 2 * M_PI * (static_cast<double>(k) + 0.5) / static_cast<double>(sectors);
+    EXPECT_NEAR(M.first_hit(a), r, 1e-9);
+    const Eigen::Vector2d dir(std::cos(a), std::sin(a));
+    EXPECT_FALSE(M.occluded((r + 1.0) * dir));
+    const Eigen::Vector2d behind = (r + 3.5) * dir, p = M.T_patch_live() * behind;
+    double value = 0;
+    const bool inside = M.sample(p.x(), p.y(), value, b2, dx, dy);
+    const bool dark = !inside || value < LiveImageOptions{}.occlusion_dark;
+    EXPECT_EQ(M.occluded(behind), dark) << "sector " << k << ", Mhat " << value;
+    (dark ? hidden : seen_behind)++;
+    // between two sectors' centre rays the first return is interpolated linearly
+    const double r1 = M.occlusion_profile()[(k + 1) % sectors];
+    if (std::isfinite(r1)) {
+      EXPECT_NEAR(M.first_hit(a + M_PI / static_cast<double>(sectors)), 0.5 * (r + r1), 1e-9);
+    }
   }
+  EXPECT_GT(hidden, 50);
+  EXPECT_GT(seen_behind, 5);
   EXPECT_GT(hits, 100);
   LiveImageOptions no_gate;
   no_gate.occlusion_gating = false;
   M.build(real_map(), T_map_live, no_gate);
-  EXPECT_FALSE(M.occluded(60.0, 0.1));
+  EXPECT_FALSE(M.occluded(Eigen::Vector2d(60.0, 6.0)));
   expect_error([&] { M.build(SmoothedScanf(), T_map_live); }, ErrorCode::kNumerical, {"empty"});
   expect_error([&] { M.build(real_map(), SE2d::from_xytheta(NAN, 0, 0)); }, ErrorCode::kInvalidArgument,
                {"not finite"});

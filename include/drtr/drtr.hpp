@@ -57,3 +57,7 @@
 #include "drtr/localization/direct_localizer.hpp"
 #include "drtr/localization/repeat_localizer.hpp"
 #include "drtr/io/map_directory.hpp"
+
+#include "drtr/control/unicycle_model.hpp"
+#include "drtr/control/reference_path.hpp"
+#include "drtr/control/mpc_tracker.hpp"

@@ -10,6 +10,10 @@
 //         interpolant, until the iteration limit.
 //   (GN2) stop when the step taken is below step_tolerance (1e-3, the norm of (m, m, rad)):
 //         converged; after max_iterations (15): not converged.
+//   (GN2b) the gating (R3) is decided at the initial guess; when the solution lies more than
+//         regate_distance_m from it, the gating is decided once more there and the iterations
+//         go on (within the same max_iterations): from 1 m off, voxels near the edge of an
+//         occluded region are otherwise judged from the wrong place.
 //   (GN3) covariance = H^-1 at the solution (the inverse Gauss-Newton Hessian), in the tangent of
 //         T_vertex_live (x, y, theta), right perturbation.
 //   (GN4) conditioning: the translation block of H^-1's inverse, i.e. the information about
@@ -43,14 +47,16 @@ struct DirectLocalizerOptions {
   int min_voxels = 100;                ///< fewer gated-in voxels: kTooFewVoxels
   double min_information_ratio = 1e-3; ///< (GN4)
   double min_correlation = 0.3;        ///< (GN5) a poorer match at the solution: kPoorMatch
+  double regate_distance_m = 0.25;     ///< [m] (GN2b)
   void validate() const {
     problem.validate();
     ensure(max_iterations >= 1 && std::isfinite(step_tolerance) && step_tolerance > 0 && min_voxels >= 3 &&
                std::isfinite(min_information_ratio) && min_information_ratio >= 0 &&
-               std::isfinite(min_correlation) && min_correlation <= 1,
+               std::isfinite(min_correlation) && min_correlation <= 1 &&
+               std::isfinite(regate_distance_m) && regate_distance_m >= 0,
            ErrorCode::kInvalidArgument,
            "localizer options: max_iterations >= 1, step_tolerance > 0, min_voxels >= 3, "
-           "min_information_ratio >= 0, min_correlation <= 1");
+           "min_information_ratio >= 0, min_correlation <= 1, regate_distance_m >= 0");
   }
 };
 
@@ -103,12 +109,13 @@ class DirectLocalizer {
     summary = LocalizerSummary{};
     ensure(problem_.voxels() > 0, ErrorCode::kInvalidArgument, "localizer: no submap set");
     problem_.set_gating(M, T_init);
-    SE2<double> T = T_init;
+    SE2<double> T = T_init, T_gated = T_init;
     LocalizationEvaluation ev = problem_.evaluate(M, T);
     summary.initial_cost = ev.cost;
     summary.status = LocalizerStatus::kNoConvergence;
     double damping = 1.0;
     Eigen::Vector3d previous_step = Eigen::Vector3d::Zero();
+    bool regated = false;
     for (int it = 0; it < options_.max_iterations; ++it) {
       if (ev.used < options_.min_voxels) {
         summary.status = LocalizerStatus::kTooFewVoxels;
@@ -129,6 +136,17 @@ class DirectLocalizer {
       ev = problem_.evaluate(M, T);
       previous_step = step;
       if (step.norm() < options_.step_tolerance) {  // (GN2)
+        // (GN2b) converged far from where the gating was decided: decide it again here, once,
+        // and go on iterating
+        if (!regated && (T_gated.inverse() * T).translation().norm() > options_.regate_distance_m) {
+          regated = true;
+          T_gated = T;
+          problem_.set_gating(M, T);
+          ev = problem_.evaluate(M, T);
+          damping = 1.0;
+          previous_step.setZero();
+          continue;
+        }
         summary.status = LocalizerStatus::kConverged;
         break;
       }

@@ -14,8 +14,13 @@
 //        of DRL) and d Mhat / d p. Outside the patch: not sampled.
 //   (L5) occlusion: per azimuth sector of the live radar (sectors of 360 / occlusion_sectors deg),
 //        the range of the first pixel, marching out from min_range_m in steps of one pixel, with
-//        Mhat >= occlusion_threshold; a point farther than that range + occlusion_margin_m in its
-//        sector is occluded: the live radar cannot see it behind the first strong return.
+//        Mhat >= occlusion_threshold, linear in azimuth between the sectors' centre rays; a point
+//        is occluded when it lies farther than that range + occlusion_margin_m and the live image
+//        is dark there (Mhat < occlusion_dark): the live radar cannot see it behind the first
+//        strong return. (Without the second condition, the faint far side of a wall seen at
+//        grazing incidence, which runs along the ray for metres, is gated from the side of the
+//        corridor the live radar is nearer and the lateral estimate is pulled by ~3 cm per metre
+//        of lateral offset; with it the gating removes only what the live radar cannot see.)
 // build() reuses its buffers: after the first frame it allocates nothing.
 #pragma once
 
@@ -23,6 +28,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 #include <vector>
 
@@ -41,6 +47,7 @@ struct LiveImageOptions {
   int occlusion_sectors = 720;     ///< (L5) >= 8
   double occlusion_threshold = 0.3;  ///< (L5) normalised Mhat of a return that hides what is behind
   double occlusion_margin_m = 3.0;   ///< [m] (L5) depth of an object behind its first return
+  double occlusion_dark = 0.05;      ///< (L5) normalised Mhat below which a point is unseen
   double min_range_m = 3.0;          ///< [m] (L5) nearer returns (the vehicle itself) never occlude
 
   void validate() const {
@@ -48,7 +55,7 @@ struct LiveImageOptions {
                radius_m / pixel_m <= 20000 && std::isfinite(blur_sigma_m) && blur_sigma_m >= 0 &&
                occlusion_sectors >= 8 && std::isfinite(occlusion_threshold) &&
                std::isfinite(occlusion_margin_m) && occlusion_margin_m >= 0 &&
-               std::isfinite(min_range_m) && min_range_m >= 0,
+               std::isfinite(occlusion_dark) && std::isfinite(min_range_m) && min_range_m >= 0,
            ErrorCode::kInvalidArgument,
            "live image options: pixel > 0, radius > pixel, blur >= 0, >= 8 sectors, margin and "
            "minimum range >= 0");
@@ -113,23 +120,31 @@ class LiveImage {
     return true;
   }
 
-  /// (L5) for a point at range r [m] and azimuth a [rad] of the live radar (x forward, y right,
-  /// a = atan2(y, x)). Always false when gating is off.
-  bool occluded(double range, double azimuth) const {
+  /// (L5) for a point y [m] in the live radar's frame (x forward, y right). Always false when
+  /// gating is off.
+  bool occluded(const Eigen::Vector2d& y) const {
     if (!options_.occlusion_gating || first_hit_.empty()) return false;
-    return range > first_hit_[sector(azimuth)] + options_.occlusion_margin_m;
+    if (!(y.norm() > first_hit(std::atan2(y.y(), y.x())) + options_.occlusion_margin_m)) return false;
+    const Eigen::Vector2d p = T_patch_live_ * y;
+    double value, b2, dx, dy;
+    return !sample(p.x(), p.y(), value, b2, dx, dy) || value < options_.occlusion_dark;
+  }
+  /// (L5) [m] the first strong return's range at azimuth a [rad], linear between the sectors'
+  /// centre rays (next to a sector without one, the nearer sector's: finite or infinite).
+  double first_hit(double azimuth) const {
+    const int n = options_.occlusion_sectors;
+    double t = azimuth / (2 * M_PI);
+    t -= std::floor(t);
+    const double u = t * n - 0.5, below = std::floor(u), f = u - below;
+    const int k0 = (static_cast<int>(below) + n) % n, k1 = (k0 + 1) % n;
+    const double r0 = first_hit_[static_cast<std::size_t>(k0)], r1 = first_hit_[static_cast<std::size_t>(k1)];
+    if (std::isinf(r0) || std::isinf(r1)) return f < 0.5 ? r0 : r1;  // the nearer sector's
+    return (1 - f) * r0 + f * r1;
   }
   /// (L5) [m] the first strong return's range per sector (infinity where there is none).
   const std::vector<double>& occlusion_profile() const { return first_hit_; }
 
  private:
-  int sector(double azimuth) const {
-    const int n = options_.occlusion_sectors;
-    double t = azimuth / (2 * M_PI);
-    t -= std::floor(t);
-    return std::min(n - 1, static_cast<int>(t * n));
-  }
-
   // (L2): separable Gaussian, zero padding, raw_ -> image_ (through tmp_).
   void blur(const ImageX<Scalar>& in, double sigma_px) {
     const Eigen::Index n = in.rows(), m = in.cols();

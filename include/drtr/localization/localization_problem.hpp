@@ -8,8 +8,9 @@
 //        r_v = |T^-1 x_v| the voxel's range from the live radar; sigma_m = 0.1, k_r = 0.0005.
 //   (R3) gating: a voxel is skipped when r_v > max_range_m, when p_v falls outside Mhat, or when
 //        it is occluded from the live radar (live_image.hpp L5). Range and occlusion are decided
-//        once per solve, at the initial guess (set_gating): decided at every iterate, voxels on the
-//        border of an occluded region switch in and out and the iterations cycle.
+//        by set_gating, at the initial guess (and once more at a distant solution, GN2b of
+//        direct_localizer.hpp): decided at every iterate, voxels on the border of an occluded
+//        region switch in and out and the iterations cycle.
 //   (R5) match quality: the correlation of S_v and Mhat(p_v) over the used voxels.
 //   (R4) Jacobian, right perturbation T exp(xi) (core/se2.hpp): with y = T^-1 x,
 //        d y / d xi = [-I_2, -J y],  J y = (-y_y, y_x),   d e / d xi = -grad Mhat(p)^T R_P_live dy/dxi.
@@ -90,7 +91,7 @@ class LocalizationProblem {
     for (std::size_t k = 0; k < points_.size(); ++k) {
       const Eigen::Vector2d y = T_inv * points_[k];
       const double r = y.norm();
-      gate_[k] = r > options_.max_range_m ? kOutOfRange : M.occluded(r, std::atan2(y.y(), y.x())) ? kOccluded : kIn;
+      gate_[k] = r > options_.max_range_m ? kOutOfRange : M.occluded(y) ? kOccluded : kIn;
     }
   }
 

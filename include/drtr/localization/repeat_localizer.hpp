@@ -5,6 +5,10 @@
 //   1. DRO: F_k = odometry.process(scan);
 //   2. predict: T_map_pred = T_map_(k-1) F_k.T_prev_curr (the first frame: the pose of the initial
 //      vertex, by default the first; a rough start is enough);
+//   2b. where DRO cannot know the motion: on a frame it failed on (it extrapolates), the frame
+//      after (its relative motion then holds its own extrapolation error) and the first frame
+//      after a gap in the scans (a radar outage: more than 1.5 scan periods), the caller's
+//      motion prior replaces F_k.T_prev_curr when there is one (wheel odometry, the commands);
 //   3. vertex: the one nearest to T_map_pred along the path from the last one (topometric_map.hpp);
 //      farther than off_path_m from the taught path (the polyline of the vertices around it): the
 //      frame is off the path (dead-reckoned, flagged, no localization attempted; a map of one
@@ -17,7 +21,10 @@
 //      jump_growth_deg d, d the distance dead-reckoned since the last accepted frame:
 //      T_map_k = T_map_vertex T*; otherwise
 //      dead-reckon T_map_k = T_map_pred and say why. Localization re-acquires on the next frame
-//      that passes.
+//      that passes;
+//   6. or, after the odometry went wrong (a radar outage: DRO cannot see the motion in the gap),
+//      when reacquire_frames (3) frames in a row were rejected as jumps but agree with each other
+//      through the odometry: then the prediction is what is wrong, and the third is accepted.
 // Dead-reckoned frames carry the last covariance grown by the odometry noise of the frames since
 // (topometric_map.hpp E-ACC).
 #pragma once
@@ -47,6 +54,7 @@ struct RepeatOptions {
   double max_jump_deg = 2.0;        ///< [deg] step 5
   double jump_growth = 0.05;        ///< [m/m] step 5: tolerance added per metre dead-reckoned
   double jump_growth_deg = 0.2;     ///< [deg/m] step 5: the same for the heading
+  int reacquire_frames = 3;         ///< step 6 (0: never)
   OdometryNoise dead_reckoning_noise;  ///< covariance growth while dead-reckoning
   /// [deg] step 4 before the first localization: the rough start's heading is tried turned by
   /// each of these (DRL's basin is about 3 deg); the best match wins
@@ -60,9 +68,10 @@ struct RepeatOptions {
     ensure(initial_vertex >= 0 && std::isfinite(off_path_m) && off_path_m > 0 && std::isfinite(max_jump_m) &&
                max_jump_m > 0 && std::isfinite(max_jump_deg) && max_jump_deg > 0 &&
                std::isfinite(jump_growth) && jump_growth >= 0 && std::isfinite(jump_growth_deg) &&
-               jump_growth_deg >= 0,
+               jump_growth_deg >= 0 && reacquire_frames >= 0,
            ErrorCode::kInvalidArgument,
-           "repeat options: initial vertex >= 0, off-path distance, jump limits > 0, jump growth >= 0");
+           "repeat options: initial vertex >= 0, off-path distance, jump limits > 0, jump growth and "
+           "reacquire_frames >= 0");
   }
 };
 
@@ -113,7 +122,10 @@ class RepeatLocalizer {
   const DirectRadarOdometry<Scalar>& odometry() const { return odometry_; }
 
   /// Steps 1-5 for one live scan.
-  RepeatFrame process(const ScanImage<Scalar>& scan, const std::vector<GyroSample>* gyro = nullptr) {
+  /// `motion_prior`: optional T_prev_curr from another source (wheel odometry, the executed
+  /// commands), used instead of DRO's where DRO cannot know the motion (step 2).
+  RepeatFrame process(const ScanImage<Scalar>& scan, const std::vector<GyroSample>* gyro = nullptr,
+                      const SE2<double>* motion_prior = nullptr) {
     using clock = std::chrono::steady_clock;
     const auto t0 = clock::now();
     RepeatFrame out;
@@ -121,11 +133,17 @@ class RepeatLocalizer {
     const auto t1 = clock::now();
     const OdometryFrame& f = out.odometry;
     const bool first = frames_++ == 0;
+    const double period_us = 1e6 * scan.sensor.scan_period();
+    const bool gap = !first && static_cast<double>(f.time_us - last_time_us_) > 1.5 * period_us;
+    const bool use_prior = motion_prior != nullptr && (f.failed() || previous_failed_ || gap);  // 2b.
+    const SE2<double> motion = use_prior ? *motion_prior : f.T_prev_curr;
+    last_time_us_ = f.time_us;
+    previous_failed_ = f.failed();
     const SE2<double> T_pred =  // 2.
-        first ? map_.vertex(options_.initial_vertex).T_map_vertex : T_map_live_ * f.T_prev_curr;
+        first ? map_.vertex(options_.initial_vertex).T_map_vertex : T_map_live_ * motion;
     if (!first) {
-      dead_reckoning_.add(f.T_prev_curr);
-      dead_reckoned_m_ += f.T_prev_curr.translation().norm();
+      dead_reckoning_.add(motion);
+      dead_reckoned_m_ += motion.translation().norm();
     }
     const int hint = vertex_ >= 0 ? vertex_ : options_.initial_vertex;
     const int vertex = map_.nearest_vertex_along_path(T_pred, hint, options_.vertex_query);  // 3.
@@ -157,7 +175,8 @@ class RepeatLocalizer {
       if (!out.localizer.converged()) {
         out.flags |= kRepeatLocalizerFailed;
         out.message = std::string("localization failed: ") + to_string(out.localizer.status);
-      } else if (acquired_ && (correction.translation().norm() > tol_m || std::abs(correction.angle()) > tol_rad)) {
+      } else if (acquired_ && (correction.translation().norm() > tol_m || std::abs(correction.angle()) > tol_rad) &&
+                 !reacquired(v.T_map_vertex * T_loc, motion)) {
         out.flags |= kRepeatJump;
         out.message = "localization disagrees with the odometry by " +
                       std::to_string(correction.translation().norm()) + " m, " +
@@ -168,6 +187,7 @@ class RepeatLocalizer {
         out.covariance = out.localizer.covariance;
       }
     }
+    if (!(out.flags & kRepeatJump)) jump_run_ = 0;
     if (accepted) {
       T_map_live_ = v.T_map_vertex * out.T_vertex_live;
       acquired_ = true;
@@ -193,6 +213,17 @@ class RepeatLocalizer {
   }
 
  private:
+  // 6. a solution rejected as a jump: true once it is the reacquire_frames-th in a row whose
+  // solutions agree with each other through the odometry (within max_jump_m / max_jump_deg)
+  bool reacquired(const SE2<double>& T_map_solution, const SE2<double>& T_prev_curr) {
+    const SE2<double> d = jump_run_ > 0 ? (last_jump_solution_ * T_prev_curr).inverse() * T_map_solution : SE2<double>();
+    const bool agrees = jump_run_ > 0 && d.translation().norm() <= options_.max_jump_m &&
+                        std::abs(d.angle()) <= options_.max_jump_deg * M_PI / 180;
+    jump_run_ = agrees ? jump_run_ + 1 : 1;
+    last_jump_solution_ = T_map_solution;
+    return options_.reacquire_frames > 0 && jump_run_ >= options_.reacquire_frames;
+  }
+
   // 4. before the first localization: DRL from the prediction turned by each of the acquisition
   // headings; the converged solution that matches best (R5) wins.
   SE2<double> acquire(const SE2<double>& T_init, LocalizerSummary& best) {
@@ -228,6 +259,10 @@ class RepeatLocalizer {
   int submap_vertex_ = -1;
   bool acquired_ = false;
   double dead_reckoned_m_ = 0;
+  int jump_run_ = 0;  // step 6
+  std::int64_t last_time_us_ = 0;
+  bool previous_failed_ = false;
+  SE2<double> last_jump_solution_;
 };
 
 }  // namespace drtr
