@@ -95,24 +95,21 @@ BENCHMARK(BM_RepeatLocalization_RAS3)->Unit(benchmark::kMillisecond)->UseManualT
 // The two stages alone on one repeat frame (after 40 frames of the RAS6 repeat): the live image,
 // and the solve from 0.5 m and 1 deg off the answer.
 struct Frame {
-  std::unique_ptr<drtr::DirectRadarOdometry<float>> dro;
+  std::unique_ptr<drtr::RepeatLocalizer<float>> repeat;  // its odometry holds the live smoothed scan
   drtr::SE2d T_map_live;
   drtr::VoxelSubmap submap;
   drtr::SE2d T_vertex_live;
+  const drtr::SmoothedScan<float>& smoothed_scan() const { return repeat->odometry().smoothed_scan(); }
 };
 
 const Frame& frame() {
   static const Frame f = [] {
     const Scenario& s = ras6();
-    drtr::RepeatLocalizer<float> repeat(s.map, s.sensor);
     Frame out;
-    out.dro = std::make_unique<drtr::DirectRadarOdometry<float>>(s.sensor);
+    out.repeat = std::make_unique<drtr::RepeatLocalizer<float>>(s.map, s.sensor);
     drtr::RepeatFrame last;
-    for (int k = 0; k <= 40; ++k) {
-      last = repeat.process(s.repeat_scans[static_cast<std::size_t>(k)], &s.repeat_gyro);
-      out.dro->process(s.repeat_scans[static_cast<std::size_t>(k)], &s.repeat_gyro);
-    }
-    out.T_map_live = out.dro->T_map_first() * last.odometry.T_first_curr;
+    for (int k = 0; k <= 40; ++k) last = out.repeat->process(s.repeat_scans[static_cast<std::size_t>(k)], &s.repeat_gyro);
+    out.T_map_live = out.repeat->odometry().T_map_first() * last.odometry.T_first_curr;
     out.submap = s.map.vertex(last.vertex).submap;
     out.T_vertex_live = last.T_vertex_live;
     return out;
@@ -123,9 +120,9 @@ const Frame& frame() {
 void BM_LiveImage_RAS6(benchmark::State& state) {
   const Frame& f = frame();
   drtr::LiveImage<float> image;
-  image.build(f.dro->smoothed_scan(), f.T_map_live);
+  image.build(f.smoothed_scan(), f.T_map_live);
   for (auto _ : state) {
-    image.build(f.dro->smoothed_scan(), f.T_map_live);
+    image.build(f.smoothed_scan(), f.T_map_live);
     benchmark::DoNotOptimize(image.image().data());
   }
 }
@@ -134,7 +131,7 @@ BENCHMARK(BM_LiveImage_RAS6)->Unit(benchmark::kMillisecond);
 void BM_DirectLocalizer_RAS6(benchmark::State& state) {
   const Frame& f = frame();
   drtr::LiveImage<float> image;
-  image.build(f.dro->smoothed_scan(), f.T_map_live);
+  image.build(f.smoothed_scan(), f.T_map_live);
   drtr::DirectLocalizer localizer;
   localizer.set_submap(f.submap);
   const drtr::SE2d start = f.T_vertex_live * drtr::SE2d::from_xytheta(0.4, -0.3, 1.0 * M_PI / 180);

@@ -47,10 +47,8 @@ nlohmann::json flag_names(unsigned flags) {
 
 void run(const OdometryArgs& a, Context& context) {
   const BoreasSequence seq = BoreasSequence::open(a.sequence);
-  PolarPngReadOptions read_options;
-  if (!a.sensor.empty()) read_options.sensor = sensor_by_name(a.sensor);
-  const std::size_t count =
-      a.frames > 0 ? std::min<std::size_t>(seq.size(), static_cast<std::size_t>(a.frames)) : seq.size();
+  const PolarPngReadOptions read_options = scan_read_options(a.sensor);
+  const std::size_t count = frames_to_process(seq, a.frames);  // open() refuses a sequence without scans
 
   const SequenceGyro sequence_gyro = read_sequence_gyro(seq, a.no_gyro);
   const std::vector<GyroSample>& gyro = sequence_gyro.samples;

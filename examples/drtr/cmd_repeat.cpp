@@ -101,11 +101,8 @@ void write_figure(const std::string& path, const TopometricMap& map, const std::
 
 void run(const RepeatArgs& a, Context& context) {
   const BoreasSequence seq = BoreasSequence::open(a.sequence);
-  PolarPngReadOptions read_options;
-  if (!a.sensor.empty()) read_options.sensor = sensor_by_name(a.sensor);
-  const std::size_t count =
-      a.frames > 0 ? std::min<std::size_t>(seq.size(), static_cast<std::size_t>(a.frames)) : seq.size();
-  ensure(count > 0, ErrorCode::kMissing, a.sequence + ": the sequence has no scans");
+  const PolarPngReadOptions read_options = scan_read_options(a.sensor);
+  const std::size_t count = frames_to_process(seq, a.frames);  // open() refuses a sequence without scans
   const TopometricMap map = load_map(a.map);
   const SequenceGyro gyro = read_sequence_gyro(seq, a.no_gyro);
 

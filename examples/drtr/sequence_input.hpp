@@ -1,5 +1,6 @@
-// What the sequence-processing subcommands (odometry, teach) share: the gyro of a Boreas-layout
-// sequence, the statistics of per-frame stage times, and printing their reports.
+// What the sequence-processing subcommands (odometry, teach, repeat) share: which scans to read
+// and how, the gyro of a Boreas-layout sequence, the statistics of per-frame stage times, and
+// printing their reports.
 #pragma once
 
 #include <nlohmann/json.hpp>
@@ -11,9 +12,23 @@
 
 #include "drtr/core/gyro_sample.hpp"
 #include "drtr/io/atomic_file.hpp"
+#include "drtr/core/sensor_traits.hpp"
 #include "drtr/io/boreas_sequence.hpp"
+#include "drtr/io/polar_png.hpp"
 
 namespace drtr::cli {
+
+/// How to read the scans: --sensor NAME, or (empty) the sensor the PNG width implies.
+inline PolarPngReadOptions scan_read_options(const std::string& sensor) {
+  PolarPngReadOptions options;
+  if (!sensor.empty()) options.sensor = sensor_by_name(sensor);
+  return options;
+}
+
+/// How many scans to process: --frames N (0: all of them), at most the sequence's.
+inline std::size_t frames_to_process(const BoreasSequence& seq, long frames) {
+  return frames > 0 ? std::min<std::size_t>(seq.size(), static_cast<std::size_t>(frames)) : seq.size();
+}
 
 struct SequenceGyro {
   std::vector<GyroSample> samples;  ///< empty: none (or --no-gyro)

@@ -174,18 +174,8 @@ inline std::vector<LocalizationRecord> parse_localization(
     std::string_view line = text.substr(0, newline);
     text.remove_prefix(newline == std::string_view::npos ? text.size() : newline + 1);
     ++line_number;
-    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
     const std::string where = name + ":" + std::to_string(line_number) + ": ";
-    std::size_t count = 0;
-    for (;;) {
-      const std::size_t start = line.find_first_not_of(" \t");
-      if (start == std::string_view::npos) break;
-      line.remove_prefix(start);
-      const std::size_t end = std::min(line.find_first_of(" \t"), line.size());
-      if (count < kWith) tokens[count] = line.substr(0, end);
-      ++count;
-      line.remove_prefix(end);
-    }
+    const std::size_t count = detail::split_fields(line, tokens, kWith);
     if (count == 0) {
       if (blank_line == 0) blank_line = line_number;
       continue;
@@ -217,17 +207,7 @@ inline std::vector<LocalizationRecord> parse_localization(
                                             "' is not an integer number of microseconds");
     }
     double values[kWith - 2];
-    for (std::size_t v = 0; v + 2 < count; ++v) {
-      const std::string_view token = tokens[v + 2];
-      bool out_of_range = false;
-      if (!detail::parse_finite_or_not(token, &values[v], &out_of_range))
-        throw Error(ErrorCode::kFormat, where + "value " + std::to_string(v + 3) + " '" +
-                                            std::string(token) + "' is not a number");
-      if (out_of_range || !std::isfinite(values[v]))
-        throw Error(ErrorCode::kNumerical, where + "value " + std::to_string(v + 3) + " '" +
-                                               std::string(token) +
-                                               "' is not finite; a finite number is required");
-    }
+    for (std::size_t v = 0; v + 2 < count; ++v) values[v] = detail::parse_finite_field(tokens[v + 2], where, v + 3);
     if (!records.empty() && record.live_us <= records.back().live_us)
       throw Error(ErrorCode::kInconsistent,
                   where + "live time " + std::to_string(record.live_us) +

@@ -122,6 +122,37 @@ inline bool parse_finite_or_not(std::string_view text, double* value, bool* out_
   return ec == std::errc();
 }
 
+/// Splits one line of a text table (its newline removed; a trailing CR is dropped) into fields
+/// separated by spaces or tabs; the first `capacity` go to `fields`. Returns how many there are.
+inline std::size_t split_fields(std::string_view line, std::string_view* fields, std::size_t capacity) {
+  if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+  std::size_t count = 0;
+  for (;;) {
+    const std::size_t start = line.find_first_not_of(" \t");
+    if (start == std::string_view::npos) break;
+    line.remove_prefix(start);
+    const std::size_t end = std::min(line.find_first_of(" \t"), line.size());
+    if (count < capacity) fields[count] = line.substr(0, end);
+    ++count;
+    line.remove_prefix(end);
+  }
+  return count;
+}
+
+/// The finite number in field `token`, value number `index` (1-based) of the line `where`
+/// ("file:line: "); throws Error kFormat when it is not a number, kNumerical when not finite.
+inline double parse_finite_field(std::string_view token, const std::string& where, std::size_t index) {
+  double value = 0.0;
+  bool out_of_range = false;
+  if (!parse_finite_or_not(token, &value, &out_of_range))
+    throw Error(ErrorCode::kFormat,
+                where + "value " + std::to_string(index) + " '" + std::string(token) + "' is not a number");
+  if (out_of_range || !std::isfinite(value))
+    throw Error(ErrorCode::kNumerical, where + "value " + std::to_string(index) + " '" + std::string(token) +
+                                           "' is not finite; a finite number is required");
+  return value;
+}
+
 }  // namespace detail
 
 /// The planar pose of a record. Throws Error(kInconsistent) naming the record's time when it is not
@@ -193,18 +224,8 @@ inline std::vector<OdometryRecord> parse_odometry(std::string_view text, const s
     std::string_view line = text.substr(0, newline);
     text.remove_prefix(newline == std::string_view::npos ? text.size() : newline + 1);
     ++line_number;
-    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
     const std::string where = name + ":" + std::to_string(line_number) + ": ";
-    std::size_t count = 0;
-    for (;;) {
-      const std::size_t start = line.find_first_not_of(" \t");
-      if (start == std::string_view::npos) break;
-      line.remove_prefix(start);
-      const std::size_t end = std::min(line.find_first_of(" \t"), line.size());
-      if (count < 14) tokens[count] = line.substr(0, end);
-      ++count;
-      line.remove_prefix(end);
-    }
+    const std::size_t count = detail::split_fields(line, tokens, 14);
     if (count == 0) {
       if (blank_line == 0) blank_line = line_number;
       continue;
@@ -225,19 +246,8 @@ inline std::vector<OdometryRecord> parse_odometry(std::string_view text, const s
         throw Error(ErrorCode::kFormat, where + "time '" + std::string(t) +
                                             "' is not an integer number of microseconds");
     }
-    for (int v = 0; v < 12; ++v) {
-      const std::string_view token = tokens[v + 1];
-      double value = 0.0;
-      bool out_of_range = false;
-      if (!detail::parse_finite_or_not(token, &value, &out_of_range))
-        throw Error(ErrorCode::kFormat, where + "value " + std::to_string(v + 1) + " '" +
-                                            std::string(token) + "' is not a number");
-      if (out_of_range || !std::isfinite(value))
-        throw Error(ErrorCode::kNumerical, where + "value " + std::to_string(v + 1) + " '" +
-                                               std::string(token) +
-                                               "' is not finite; a finite number is required");
-      record.T_first_k(v / 4, v % 4) = value;
-    }
+    for (int v = 0; v < 12; ++v)
+      record.T_first_k(v / 4, v % 4) = detail::parse_finite_field(tokens[v + 1], where, static_cast<std::size_t>(v + 1));
     if (!records.empty() && record.time_us <= records.back().time_us)
       throw Error(ErrorCode::kInconsistent,
                   where + "time " + std::to_string(record.time_us) +

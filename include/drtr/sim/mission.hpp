@@ -96,13 +96,14 @@ struct MissionOptions {
   void validate() const {
     mpc.validate();
     repeat.validate();
-    ensure(route_length_m >= 20 && teach_speed > 0 && std::isfinite(teach_speed) && wander_m >= 0 &&
+    ensure(route_length_m >= 20 && teach_speed > 0 && std::isfinite(teach_speed) && mpc.target_speed > 0 &&
+               wander_m >= 0 &&
                wander_period_m > 0 && control_period_s > 0 && projection_window_m > 0 &&
                start_wait_s >= 0 && slow_after_s >= 0 && stop_after_s >= slow_after_s && slow_speed >= 0 &&
                goal_tolerance_m > 0 && abandon_lateral_m > 0 && abandon_time_factor > 1 &&
                faults.outage_s >= 0 && faults.corrupt_s >= 0 && faults.outage_at < 1 && faults.corrupt_at < 1,
            ErrorCode::kInvalidArgument,
-           "mission options: route >= 20 m, positive speeds, periods and tolerances, stop_after >= "
+           "mission options: route >= 20 m, positive speeds (teach, MPC target), periods and tolerances, stop_after >= "
            "slow_after, fault positions < 1");
   }
 };
