@@ -253,8 +253,12 @@ inline MissionResult run_mission(const MissionOptions& o, const MissionProgress&
   // the MPC's model; the estimate at t is the anchor carried forward by it
   const auto commanded_motion = [&](std::int64_t from, std::int64_t to) {
     Eigen::Vector3d x = Eigen::Vector3d::Zero();
-    double w_prev = 0;
-    for (std::size_t i = 0; i < commands.size(); ++i) {
+    // from the command executing at `from` (the log is in time order) to the last before `to`
+    const auto after = std::upper_bound(commands.begin(), commands.end(), from,
+                                        [](std::int64_t t, const auto& c) { return t < c.first; });
+    std::size_t i = after == commands.begin() ? 0 : static_cast<std::size_t>(after - commands.begin()) - 1;
+    double w_prev = i > 0 ? commands[i - 1].second.w : 0.0;
+    for (; i < commands.size() && commands[i].first < to; ++i) {
       const std::int64_t a = std::max(commands[i].first, from);
       const std::int64_t b = std::min(i + 1 < commands.size() ? commands[i + 1].first : to, to);
       if (b > a) x = unicycle_step(x, commands[i].second, w_prev, 1e-6 * static_cast<double>(b - a), o.mpc.blend_previous);
