@@ -371,8 +371,8 @@ TEST(LocalizationProblem, JacobiansMatchFiniteDifferences) {
   }
   EXPECT_GT(used, 300);
   EXPECT_LT(bad, used / 50) << bad << " of " << used;
-  // The weights (R2): at most 1 / (sigma_m^2 / 4) = 400 (sum b^2 >= 1/4), at least
-  // 1 / (sigma_m^2 + (k_r 70 m)^2).
+  // The weights (R2): at most 1 / (sigma_m^2 / 16) = 1600 (each of the 4 footprint samples has
+  // sum b^2 >= 1/4, divided by 4^2), at least 1 / (sigma_m^2 / 4 + (k_r 70 m)^2).
   const LocalizationEvaluation ev = problem.evaluate(M, T);
   EXPECT_EQ(ev.used, used);
   EXPECT_EQ(ev.used + ev.out_of_range + ev.outside + ev.occluded, problem.voxels());
@@ -380,9 +380,57 @@ TEST(LocalizationProblem, JacobiansMatchFiniteDifferences) {
   for (int k = 0; k < problem.voxels(); ++k) {
     double e, w;
     if (!problem.residual(M, T, k, e, w)) continue;
-    EXPECT_LE(w, 400.0 + 1e-9);
-    EXPECT_GE(w, 1.0 / (0.01 + 0.035 * 0.035) - 1e-9);
+    EXPECT_LE(w, 1600.0 + 1e-9);
+    EXPECT_GE(w, 1.0 / (0.01 / 4 + 0.035 * 0.035) - 1e-9);
   }
+}
+
+// (R1b): the residual is the voxel's intensity minus the mean of Mhat over its q x q footprint
+// points, recomputed here from LiveImage::sample; q = 1 is the specification's centre sample.
+TEST(LocalizationProblem, ResidualAveragesTheLiveImageOverTheVoxelFootprint) {
+  DRTR_REQUIRE_FILE(test::real_ras6_frame());
+  const VoxelSubmap S = VoxelSubmap::from_smoothed_scan(real_map(), SE2d::from_xytheta(1.0, 0.5, 0.02));
+  LiveImage<float> M;
+  M.build(real_map(), SE2d::from_xytheta(-0.5, 0.3, -0.01));
+  const SE2d T = SE2d::from_xytheta(1.3, 0.1, 0.05);
+  float lo = S.voxels().front().intensity, hi = lo;
+  for (const Voxel& v : S.voxels()) {
+    lo = std::min(lo, v.intensity);
+    hi = std::max(hi, v.intensity);
+  }
+  const double nu = S.voxel_size();
+  for (const int q : {1, 2, 3}) {
+    LocalizationProblemOptions options;
+    options.footprint_samples = q;
+    LocalizationProblem problem(options);
+    problem.set_submap(S);
+    problem.set_gating(M, T);
+    int checked = 0;
+    double largest_difference = 0;
+    for (int k = 0; k < problem.voxels(); k += 7) {
+      double e, w;
+      if (!problem.residual(M, T, k, e, w)) continue;
+      const Voxel& v = S.voxels()[static_cast<std::size_t>(k)];
+      double mean = 0;
+      for (int a = 0; a < q; ++a) {
+        for (int b = 0; b < q; ++b) {
+          const Eigen::Vector2d o((a + 0.5) * nu / q - nu / 2, (b + 0.5) * nu / q - nu / 2);
+          const Eigen::Vector2d p = M.T_patch_live() * (T.inverse() * (S.centre(v) + o));
+          double value, b2, dx, dy;
+          ASSERT_TRUE(M.sample(p.x(), p.y(), value, b2, dx, dy));
+          mean += value / (q * q);
+        }
+      }
+      const double expected = (v.intensity - lo) / static_cast<double>(hi - lo) - mean;
+      largest_difference = std::max(largest_difference, std::abs(e - expected));
+      ++checked;
+    }
+    EXPECT_GT(checked, 40) << q;
+    EXPECT_LT(largest_difference, 1e-9) << q;
+  }
+  LocalizationProblemOptions bad;
+  bad.footprint_samples = 0;
+  expect_error([&] { LocalizationProblem{bad}; }, ErrorCode::kInvalidArgument, {"footprint"});
 }
 
 // (GN1)-(GN4): from 1 m and 3 deg away in every direction, back to the true pose (the identity:

@@ -1,19 +1,29 @@
 // drtr/localization/localization_problem.hpp: the least-squares problem of DRL (ALGORITHMS.md
 // section 4) for one submap S and one live image Mhat (live_image.hpp), over T = T_vertex_live:
 //
-//   (R1) T* = argmin_T sum_v w_v e_v^2,   e_v = S_v - Mhat(p_v),   p_v = T_P_live T^-1 x_v,
+//   (R1) T* = argmin_T sum_v w_v e_v^2,   e_v = S_v - Mhat_v,   p = T_P_live T^-1 x,
 //        x_v the centre of voxel v in the vertex's radar frame, S_v its intensity min-max
 //        normalised over the submap, T_P_live the live radar in the patch frame of Mhat.
-//   (R2) w_v = 1 / (sigma_m^2 sum_i b_i^2 + (k_r r_v)^2), b_i the bilinear weights of the sample,
-//        r_v = |T^-1 x_v| the voxel's range from the live radar; sigma_m = 0.1, k_r = 0.0005.
-//   (R3) gating: a voxel is skipped when r_v > max_range_m, when p_v falls outside Mhat, or when
-//        it is occluded from the live radar (live_image.hpp L5). Range and occlusion are decided
-//        by set_gating, at the initial guess (and once more at a distant solution, GN2b of
-//        direct_localizer.hpp): decided at every iterate, voxels on the border of an occluded
-//        region switch in and out and the iterations cycle.
-//   (R5) match quality: the correlation of S_v and Mhat(p_v) over the used voxels.
+//   (R1b) Mhat_v, the live image over the voxel's footprint: the mean of Mhat(p) over the q x q
+//        points x_v + o_ab, o_ab = ((a + 1/2) nu / q - nu / 2, (b + 1/2) nu / q - nu / 2), as the
+//        voxel (voxel_submap.hpp V1) is the mean of the teach's smoothed scan over its square;
+//        q = footprint_samples, 2 by default; q = 1 is Mhat(p_v) at the centre, the
+//        specification's formula. (Why: a voxel of 1 m is a box average sampled every metre, and
+//        a wall's position inside its voxel is not recoverable from Mhat at the centre; against
+//        the centre sample the estimate is pulled towards where the submap was taken, by 23 mm
+//        per metre of lateral offset in the corridor world's repeats; with q = 2, 3.8 mm.)
+//   (R2) w_v = 1 / (sigma_m^2 sum_i b_i^2 + (k_r r_v)^2), b_i the bilinear weights of the sample
+//        (for the mean of q^2 samples: their weights / q^2), r_v = |T^-1 x_v| the voxel's range
+//        from the live radar; sigma_m = 0.1, k_r = 0.0005.
+//   (R3) gating: a voxel is skipped when r_v > max_range_m, when a footprint point falls outside
+//        Mhat, or when it is occluded from the live radar (live_image.hpp L5). Range and
+//        occlusion are decided by set_gating, at the initial guess (and once more at a distant
+//        solution, GN2b of direct_localizer.hpp): decided at every iterate, voxels on the border
+//        of an occluded region switch in and out and the iterations cycle.
+//   (R5) match quality: the correlation of S_v and Mhat_v over the used voxels.
 //   (R4) Jacobian, right perturbation T exp(xi) (core/se2.hpp): with y = T^-1 x,
-//        d y / d xi = [-I_2, -J y],  J y = (-y_y, y_x),   d e / d xi = -grad Mhat(p)^T R_P_live dy/dxi.
+//        d y / d xi = [-I_2, -J y],  J y = (-y_y, y_x),   d e / d xi = -grad Mhat(p)^T R_P_live dy/dxi
+//        (averaged over the footprint's points).
 // The weights and the gating are evaluated at the current T and held constant in the derivative
 // (iteratively reweighted, as the specification's weights depend on where the voxel samples).
 #pragma once
@@ -36,10 +46,13 @@ struct LocalizationProblemOptions {
   double sigma_m = 0.1;       ///< (R2) sigma_m
   double k_r = 0.0005;        ///< (R2) k_r [1]
   double max_range_m = 70.0;  ///< [m] (R3) the voxels "within range"
+  int footprint_samples = 2;  ///< (R1b) q: Mhat averaged over q x q points of each voxel, 1..4
   void validate() const {
     ensure(std::isfinite(sigma_m) && sigma_m > 0 && std::isfinite(k_r) && k_r >= 0 &&
-               std::isfinite(max_range_m) && max_range_m > 0,
-           ErrorCode::kInvalidArgument, "localization problem: sigma_m > 0, k_r >= 0, max range > 0");
+               std::isfinite(max_range_m) && max_range_m > 0 && footprint_samples >= 1 &&
+               footprint_samples <= 4,
+           ErrorCode::kInvalidArgument,
+           "localization problem: sigma_m > 0, k_r >= 0, max range > 0, 1 to 4 footprint samples");
   }
 };
 
@@ -80,6 +93,11 @@ class LocalizationProblem {
       values_.push_back((v.intensity - lo) / static_cast<double>(hi - lo));
     }
     gate_.assign(points_.size(), kIn);
+    const int q = options_.footprint_samples;  // (R1b)
+    const double nu = S.voxel_size();
+    offsets_.clear();
+    for (int a = 0; a < q; ++a)
+      for (int b = 0; b < q; ++b) offsets_.emplace_back((a + 0.5) * nu / q - nu / 2, (b + 0.5) * nu / q - nu / 2);
   }
   int voxels() const { return static_cast<int>(points_.size()); }
 
@@ -151,23 +169,29 @@ class LocalizationProblem {
       if (gate) *gate = g == kOutOfRange ? 1 : 3;
       return false;
     }
-    const Eigen::Vector2d y = R_inv * points_[static_cast<std::size_t>(k)] + t_inv;  // T^-1 x_v
-    const double r = y.norm();
-    const Eigen::Vector2d p = R_pl * y + t_pl;
-    double value, sum_b2, dx, dy;
-    if (!M.sample(p.x(), p.y(), value, sum_b2, dx, dy)) {
-      if (gate) *gate = 2;
-      return false;
+    const Eigen::Vector2d& x = points_[static_cast<std::size_t>(k)];
+    double mean = 0, sum_b2 = 0;  // (R1b) over the footprint
+    Eigen::RowVector3d J_sum = Eigen::RowVector3d::Zero();
+    for (const Eigen::Vector2d& o : offsets_) {
+      const Eigen::Vector2d y = R_inv * (x + o) + t_inv;  // T^-1 x
+      const Eigen::Vector2d p = R_pl * y + t_pl;
+      double value, b2, dx, dy;
+      if (!M.sample(p.x(), p.y(), value, b2, dx, dy)) {
+        if (gate) *gate = 2;
+        return false;
+      }
+      mean += value;
+      sum_b2 += b2;
+      const Eigen::RowVector2d grad_y = -Eigen::RowVector2d(dx, dy) * R_pl;  // (R4) d e / d y
+      J_sum(0) -= grad_y(0);
+      J_sum(1) -= grad_y(1);
+      J_sum(2) += grad_y(0) * y.y() - grad_y(1) * y.x();
     }
-    e = values_[static_cast<std::size_t>(k)] - value;  // (R1)
-    const double kr = options_.k_r * r;
-    w = 1.0 / (options_.sigma_m * options_.sigma_m * sum_b2 + kr * kr);  // (R2)
-    if (J) {  // (R4)
-      const Eigen::RowVector2d grad_y = -Eigen::RowVector2d(dx, dy) * R_pl;  // d e / d y
-      (*J)(0) = -grad_y(0);
-      (*J)(1) = -grad_y(1);
-      (*J)(2) = grad_y(0) * y.y() - grad_y(1) * y.x();
-    }
+    const double n = static_cast<double>(offsets_.size());
+    e = values_[static_cast<std::size_t>(k)] - mean / n;  // (R1)
+    const double kr = options_.k_r * (R_inv * x + t_inv).norm();
+    w = 1.0 / (options_.sigma_m * options_.sigma_m * sum_b2 / (n * n) + kr * kr);  // (R2)
+    if (J) *J = J_sum / n;
     return true;
   }
 
@@ -177,6 +201,7 @@ class LocalizationProblem {
   std::vector<std::uint8_t> gate_;
   std::vector<Eigen::Vector2d> points_;
   std::vector<double> values_;
+  std::vector<Eigen::Vector2d> offsets_;  ///< (R1b) o_ab in the vertex's radar frame
 };
 
 }  // namespace drtr
