@@ -371,8 +371,8 @@ TEST(LocalizationProblem, JacobiansMatchFiniteDifferences) {
   }
   EXPECT_GT(used, 300);
   EXPECT_LT(bad, used / 50) << bad << " of " << used;
-  // The weights (R2): at most 1 / (sigma_m^2 / 16) = 1600 (each of the 4 footprint samples has
-  // sum b^2 >= 1/4, divided by 4^2), at least 1 / (sigma_m^2 / 4 + (k_r 70 m)^2).
+  // The weights (R2): at most 1 / (sigma_m^2 / 4) = 400 (sum b^2 >= 1/4), at least
+  // 1 / (sigma_m^2 + (k_r 70 m)^2).
   const LocalizationEvaluation ev = problem.evaluate(M, T);
   EXPECT_EQ(ev.used, used);
   EXPECT_EQ(ev.used + ev.out_of_range + ev.outside + ev.occluded, problem.voxels());
@@ -380,8 +380,8 @@ TEST(LocalizationProblem, JacobiansMatchFiniteDifferences) {
   for (int k = 0; k < problem.voxels(); ++k) {
     double e, w;
     if (!problem.residual(M, T, k, e, w)) continue;
-    EXPECT_LE(w, 1600.0 + 1e-9);
-    EXPECT_GE(w, 1.0 / (0.01 / 4 + 0.035 * 0.035) - 1e-9);
+    EXPECT_LE(w, 400.0 + 1e-9);
+    EXPECT_GE(w, 1.0 / (0.01 + 0.035 * 0.035) - 1e-9);
   }
 }
 

@@ -41,7 +41,7 @@
 namespace drtr {
 
 struct DirectLocalizerOptions {
-  LocalizationProblemOptions problem;  ///< sigma_m 0.1, k_r 0.0005, max range 70 m, 2 x 2 footprint
+  LocalizationProblemOptions problem;  ///< sigma_m 0.1, k_r 0.0005, max range 70 m, centre sample
   int max_iterations = 15;             ///< (GN2)
   double step_tolerance = 1e-3;        ///< (GN2) |delta| [m, m, rad]
   int min_voxels = 100;                ///< fewer gated-in voxels: kTooFewVoxels

@@ -7,11 +7,12 @@
 //   (R1b) Mhat_v, the live image over the voxel's footprint: the mean of Mhat(p) over the q x q
 //        points x_v + o_ab, o_ab = ((a + 1/2) nu / q - nu / 2, (b + 1/2) nu / q - nu / 2), as the
 //        voxel (voxel_submap.hpp V1) is the mean of the teach's smoothed scan over its square;
-//        q = footprint_samples, 2 by default; q = 1 is Mhat(p_v) at the centre, the
-//        specification's formula. (Why: a voxel of 1 m is a box average sampled every metre, and
-//        a wall's position inside its voxel is not recoverable from Mhat at the centre; against
-//        the centre sample the estimate is pulled towards where the submap was taken, by 23 mm
-//        per metre of lateral offset in the corridor world's repeats; with q = 2, 3.8 mm.)
+//        q = footprint_samples, 1 by default: Mhat(p_v) at the centre, the specification's
+//        formula. q = 2 is a trade, measured: against the centre sample a wall's position inside
+//        its 1 m voxel is lost, and in the corridor world the lateral estimate is pulled towards
+//        where the submap was taken by 23 mm per metre of lateral offset (q = 2: 3.8 mm), but
+//        q = 2 loses precision elsewhere (structured repeats 1.4 -> 1.7 cm lateral; in the
+//        closed-loop demo the offroad route no longer re-acquires after its radar outage).
 //   (R2) w_v = 1 / (sigma_m^2 sum_i b_i^2 + (k_r r_v)^2), b_i the bilinear weights of the sample
 //        (for the mean of q^2 samples: their weights / q^2), r_v = |T^-1 x_v| the voxel's range
 //        from the live radar; sigma_m = 0.1, k_r = 0.0005.
@@ -46,7 +47,7 @@ struct LocalizationProblemOptions {
   double sigma_m = 0.1;       ///< (R2) sigma_m
   double k_r = 0.0005;        ///< (R2) k_r [1]
   double max_range_m = 70.0;  ///< [m] (R3) the voxels "within range"
-  int footprint_samples = 2;  ///< (R1b) q: Mhat averaged over q x q points of each voxel, 1..4
+  int footprint_samples = 1;  ///< (R1b) q: Mhat averaged over q x q points of each voxel, 1..4
   void validate() const {
     ensure(std::isfinite(sigma_m) && sigma_m > 0 && std::isfinite(k_r) && k_r >= 0 &&
                std::isfinite(max_range_m) && max_range_m > 0 && footprint_samples >= 1 &&
