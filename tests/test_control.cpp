@@ -163,6 +163,8 @@ TEST(ReferencePath, ProjectAndLateralErrorSign) {
   // +y of the path pose is positive
   EXPECT_NEAR(path.lateral_error(Eigen::Vector2d(5, 0.5)), 0.5, 1e-12);
   EXPECT_NEAR(path.lateral_error(Eigen::Vector2d(5, -0.25)), -0.25, 1e-12);
+  EXPECT_NEAR(path.lateral_error_at(Eigen::Vector2d(5, -0.25), 5.0), -0.25, 1e-12);  // at a known s
+  EXPECT_NEAR(path.lateral_error_at(Eigen::Vector2d(5, -0.25), 4.0), -0.25, 1e-12);  // a straight segment
   const ReferencePath up({SE2d::from_xytheta(0, 0, kPi / 2), SE2d::from_xytheta(0, 10, kPi / 2)});
   EXPECT_NEAR(up.lateral_error(Eigen::Vector2d(-1, 4)), 1.0, 1e-12);  // +y of a pose heading +y is -x
   EXPECT_NEAR(up.project(Eigen::Vector2d(-1, 4)), 4.0, 1e-12);

@@ -153,7 +153,11 @@ class ReferencePath {
   /// (P5) [m] the signed lateral distance of p [m] to the path at project(p, s_hint, window_m):
   /// positive on the +y side of the path pose.
   double lateral_error(const Eigen::Vector2d& p, double s_hint = 0, double window_m = 0) const {
-    const SE2d T = pose_at(project(p, s_hint, window_m));
+    return lateral_error_at(p, project(p, s_hint, window_m));
+  }
+  /// (P5) at a projection s already known (project(p, ...)).
+  double lateral_error_at(const Eigen::Vector2d& p, double s) const {
+    const SE2d T = pose_at(s);
     const Eigen::Vector2d& z = T.unit_complex();
     return (p - T.translation()).dot(Eigen::Vector2d(-z.y(), z.x()));
   }

@@ -170,11 +170,11 @@ class LocalizationProblem {
       if (gate) *gate = g == kOutOfRange ? 1 : 3;
       return false;
     }
-    const Eigen::Vector2d& x = points_[static_cast<std::size_t>(k)];
+    const Eigen::Vector2d y_v = R_inv * points_[static_cast<std::size_t>(k)] + t_inv;  // T^-1 x_v
     double mean = 0, sum_b2 = 0;  // (R1b) over the footprint
     Eigen::RowVector3d J_sum = Eigen::RowVector3d::Zero();
     for (const Eigen::Vector2d& o : offsets_) {
-      const Eigen::Vector2d y = R_inv * (x + o) + t_inv;  // T^-1 x
+      const Eigen::Vector2d y = y_v + R_inv * o;  // T^-1 (x_v + o)
       const Eigen::Vector2d p = R_pl * y + t_pl;
       double value, b2, dx, dy;
       if (!M.sample(p.x(), p.y(), value, b2, dx, dy)) {
@@ -190,7 +190,7 @@ class LocalizationProblem {
     }
     const double n = static_cast<double>(offsets_.size());
     e = values_[static_cast<std::size_t>(k)] - mean / n;  // (R1)
-    const double kr = options_.k_r * (R_inv * x + t_inv).norm();
+    const double kr = options_.k_r * y_v.norm();
     w = 1.0 / (options_.sigma_m * options_.sigma_m * sum_b2 / (n * n) + kr * kr);  // (R2)
     if (J) *J = J_sum / n;
     return true;

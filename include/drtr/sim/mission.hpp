@@ -359,7 +359,7 @@ inline MissionResult run_mission(const MissionOptions& o, const MissionProgress&
     step.T_world_true = vehicle.state().T_world_radar;
     s_true = path_true.project(step.T_world_true.translation(), s_true, o.projection_window_m);
     step.path_s = s_true;
-    step.lateral_error_m = path_true.lateral_error(step.T_world_true.translation(), s_true, o.projection_window_m);
+    step.lateral_error_m = path_true.lateral_error_at(step.T_world_true.translation(), s_true);
     step.command = command;
     step.target_speed = target;
     step.blind = blind;
