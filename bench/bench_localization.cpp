@@ -37,7 +37,6 @@ Scenario make(const drtr::SensorParameters& sensor, drtr::sim::WorldKind world, 
   drtr::sim::OpenLoopDrive teach(drive(sensor, world, 0, 0.0, duration_s));
   drtr::DirectRadarOdometry<float> dro(sensor);
   drtr::TeachOptions options;
-  if (std::string(sensor.name) == drtr::RAS3::kName) options.voxel = drtr::VoxelSubmapOptions::off_road();
   drtr::TeachMapBuilder<float> builder(sensor.name, options);
   const std::vector<drtr::GyroSample> gyro = teach.gyro();
   for (int k = 0; k < teach.scan_count(); ++k) builder.add_frame(dro.process(teach.scan(k), &gyro), dro);

@@ -90,9 +90,7 @@ void BM_TeachFrame_Distance_RAS6(benchmark::State& state) {
 BENCHMARK(BM_TeachFrame_Distance_RAS6)->Unit(benchmark::kMillisecond)->Iterations(3);
 
 void BM_TeachFrame_Similarity_RAS3(benchmark::State& state) {
-  drtr::TeachOptions o;
-  o.voxel = drtr::VoxelSubmapOptions::off_road();
-  teach_frames(state, ras3_drive(), o);
+  teach_frames(state, ras3_drive(), drtr::TeachOptions{});
 }
 BENCHMARK(BM_TeachFrame_Similarity_RAS3)->Unit(benchmark::kMillisecond)->Iterations(3);
 
@@ -167,10 +165,10 @@ void voxel_submap(benchmark::State& state, const MapState& m, const drtr::VoxelS
   state.counters["voxels"] = static_cast<double>(voxels);
 }
 void BM_VoxelSubmapCreate_RAS6(benchmark::State& state) {
-  voxel_submap(state, ras6_map(), drtr::VoxelSubmapOptions::on_road());
+  voxel_submap(state, ras6_map(), drtr::VoxelSubmapOptions{});
 }
 void BM_VoxelSubmapCreate_RAS3(benchmark::State& state) {
-  voxel_submap(state, ras3_map(), drtr::VoxelSubmapOptions::off_road());
+  voxel_submap(state, ras3_map(), drtr::VoxelSubmapOptions{});
 }
 BENCHMARK(BM_VoxelSubmapCreate_RAS6)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_VoxelSubmapCreate_RAS3)->Unit(benchmark::kMillisecond);

@@ -172,7 +172,7 @@ TEST(SubmapPolicy, SimilarityPolicyOnAScoreStream) {
     const SE2d T_w_k(0.0, Eigen::Vector2d(0.05 * k, 0.0));
     // The odometry is "no motion" here, so the score measures how far the view has moved.
     const double s = similarity_score(active, render(points, T_w_k), SE2d(), kRes);
-    if (policy.should_create(s)) {
+    if (policy.should_create(s, T_w_active.inverse() * T_w_k)) {
       created.push_back(k);
       active = render(points, T_w_k);
       T_w_active = T_w_k;
@@ -181,11 +181,19 @@ TEST(SubmapPolicy, SimilarityPolicyOnAScoreStream) {
   ASSERT_GE(created.size(), 2u);
   const int spacing = created[1] - created[0];
   for (std::size_t i = 1; i < created.size(); ++i) EXPECT_EQ(created[i] - created[i - 1], spacing);
-  EXPECT_TRUE(policy.should_create(0.9499));
-  EXPECT_FALSE(policy.should_create(0.95));
-  EXPECT_TRUE(policy.should_create(std::nan("")));
+  EXPECT_TRUE(policy.should_create(0.9499, SE2d()));
+  EXPECT_FALSE(policy.should_create(0.95, SE2d()));
+  EXPECT_TRUE(policy.should_create(std::nan(""), SE2d()));
+  // (POL1b): 2 m from the active submap a submap is due however similar the view still is.
+  EXPECT_FALSE(policy.should_create(0.99, SE2d(0.5, Eigen::Vector2d(0.0, -1.99))));
+  EXPECT_TRUE(policy.should_create(0.99, SE2d(0.5, Eigen::Vector2d(0.0, -2.0))));
+  EXPECT_TRUE(policy.should_create(0.99, SE2d(0.0, Eigen::Vector2d(std::nan(""), 0.0))));
+  const SimilarityPolicy score_alone(SimilarityPolicy::Options{0.95, std::numeric_limits<double>::infinity()});
+  EXPECT_FALSE(score_alone.should_create(0.99, SE2d(0.0, Eigen::Vector2d(300.0, 400.0))));
   EXPECT_THROW(SimilarityPolicy(SimilarityPolicy::Options{0.0}), Error);
   EXPECT_THROW(SimilarityPolicy(SimilarityPolicy::Options{1.5}), Error);
+  EXPECT_THROW(SimilarityPolicy(SimilarityPolicy::Options{0.95, 0.0}), Error);
+  EXPECT_THROW(SimilarityPolicy(SimilarityPolicy::Options{0.95, std::nan("")}), Error);
 }
 
 // The real RAS6 frame inserted into a local map at the identity: the map every voxel test reads.
@@ -207,7 +215,7 @@ const SmoothedScanf& real_map() {
 TEST(VoxelSubmap, VoxelsAreMeansOfTheSmoothedScanOverTheirSquares) {
   DRTR_REQUIRE_FILE(test::real_ras6_frame());
   const SmoothedScanf& map = real_map();
-  const VoxelSubmap s = VoxelSubmap::from_smoothed_scan(map, SE2d(), VoxelSubmapOptions::on_road());
+  const VoxelSubmap s = VoxelSubmap::from_smoothed_scan(map, SE2d(), VoxelSubmapOptions::with_voxel(1.0));
   ASSERT_GT(s.voxels().size(), 500u);
   const ImageX<float> m = map.map_image();
   const CartesianGrid<float> grid = map.window_grid();
@@ -233,9 +241,9 @@ TEST(VoxelSubmap, VoxelsAreMeansOfTheSmoothedScanOverTheirSquares) {
     worst = std::max(worst, std::abs(sum / count - v.intensity));
   }
   EXPECT_LT(worst, 0.03);
-  // Off-road voxels are half the size: more of them, and the same integral of the map (mean x
-  // area summed over the voxels) up to the voxels dropped at the disc's edge.
-  const VoxelSubmap fine = VoxelSubmap::from_smoothed_scan(map, SE2d(), VoxelSubmapOptions::off_road());
+  // Voxels of half the size: more of them, and the same integral of the map (mean x area summed
+  // over the voxels) up to the voxels dropped at the disc's edge.
+  const VoxelSubmap fine = VoxelSubmap::from_smoothed_scan(map, SE2d(), VoxelSubmapOptions::with_voxel(0.5));
   EXPECT_GT(fine.voxels().size(), 2 * s.voxels().size());
   double coarse_integral = 0, fine_integral = 0;
   for (const Voxel& v : s.voxels()) coarse_integral += v.intensity * 1.0;
@@ -243,16 +251,18 @@ TEST(VoxelSubmap, VoxelsAreMeansOfTheSmoothedScanOverTheirSquares) {
   EXPECT_NEAR(fine_integral, coarse_integral, 0.03 * coarse_integral);
 }
 
-// A radar 5 m further forward (a whole number of voxels) sees the same voxels, 5 rows on.
+// A radar 5 m further forward (a whole number of voxels) sees the same voxels, 5 m / nu rows on.
 TEST(VoxelSubmap, TheGridFollowsTheRadarPose) {
   DRTR_REQUIRE_FILE(test::real_ras6_frame());
   const VoxelSubmap at_origin = VoxelSubmap::from_smoothed_scan(real_map(), SE2d());
   const VoxelSubmap ahead = VoxelSubmap::from_smoothed_scan(real_map(), SE2d(0.0, Eigen::Vector2d(5, 0)));
+  const int rows = static_cast<int>(std::lround(5.0 / at_origin.voxel_size()));
+  ASSERT_NEAR(rows * at_origin.voxel_size(), 5.0, 1e-12);
   std::map<std::pair<int, int>, float> by_index;
   for (const Voxel& v : at_origin.voxels()) by_index[{v.i, v.j}] = v.intensity;
   int matched = 0;
   for (const Voxel& v : ahead.voxels()) {
-    const auto it = by_index.find({v.i - 5, v.j});  // x = -i nu: 5 m forward is i - 5
+    const auto it = by_index.find({v.i - rows, v.j});  // x = -i nu: 5 m forward is 5 / nu rows less
     if (it == by_index.end()) continue;
     EXPECT_NEAR(v.intensity, it->second, 1e-6f);
     ++matched;
@@ -412,7 +422,7 @@ TEST(MapSampling, VoxelSubmapEqualsTheLiteralDefinition) {
   // Against the exact reference to float rounding; against the float-rounded points of the
   // per-sample form up to that rounding (~1e-5 px per sample at 100 m, times M's slope).
   for (const bool exact : {true, false})
-    for (const VoxelSubmapOptions& o : {VoxelSubmapOptions::on_road(), VoxelSubmapOptions::off_road()})
+    for (const VoxelSubmapOptions& o : {VoxelSubmapOptions::with_voxel(1.0), VoxelSubmapOptions::with_voxel(0.5)})
       for (const SE2d& T : poses) {
         const VoxelSubmap s = VoxelSubmap::from_smoothed_scan(map, T, o);
         const std::vector<Voxel> all = literal_voxels(map, T, o, exact);

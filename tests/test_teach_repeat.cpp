@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <limits>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -66,9 +67,11 @@ struct TeachRun {
 
 // DRO over the drive, each frame fed to a similarity and a distance builder. `blank` scans are
 // replaced by scans without returns.
-TeachRun run_teach(sim::OpenLoopDrive& drive, const std::vector<int>& blank = {}) {
+TeachRun run_teach(sim::OpenLoopDrive& drive, const std::vector<int>& blank = {},
+                   const SimilarityPolicy::Options& similarity = {}) {
   DirectRadarOdometry<float> dro(drive.options().sensor);
   TeachOptions sim_options, dist_options;
+  sim_options.similarity = similarity;
   dist_options.policy = SubmapPolicyKind::kDistance;
   TeachMapBuilder<float> by_similarity(drive.options().sensor.name, sim_options);
   TeachMapBuilder<float> by_distance(drive.options().sensor.name, dist_options);
@@ -129,12 +132,22 @@ TEST(TeachMapBuilder, BuildsAChainAtThePolicysFramesAndSkipsFailedOnes) {
   expect_consistent_chain(run.similarity_map, run, run.similarity_steps);
   expect_consistent_chain(run.distance_map, run, run.distance_steps);
 
-  // (POL1): a vertex exactly where the score fell below tau.
-  for (std::size_t k = 1; k < run.frames.size(); ++k) {
+  // (POL1, POL1b): a vertex exactly where the score fell below tau or the radar is 2 m from the
+  // active vertex; both happen on this drive.
+  const TopometricMap& sm = run.similarity_map;
+  int by_score = 0, by_spacing = 0;
+  for (std::size_t k = 1, v = 0; k < run.frames.size(); ++k) {
     const TeachStep& s = run.similarity_steps[k];
     if (run.frames[k].failed()) continue;
-    EXPECT_EQ(s.created, s.similarity < 0.95) << "frame " << k << " s " << s.similarity;
+    const SE2d from_vertex = sm.vertex(static_cast<int>(v)).T_map_vertex.inverse() * run.frames[k].T_first_curr;
+    const bool far = from_vertex.translation().norm() >= 2.0;
+    EXPECT_EQ(s.created, s.similarity < 0.95 || far) << "frame " << k << " s " << s.similarity;
+    if (!s.created) continue;
+    ++v;
+    ++(s.similarity < 0.95 ? by_score : by_spacing);
   }
+  EXPECT_GT(by_score, 0);
+  EXPECT_GT(by_spacing, 0);
   // (POL2): a vertex at the first frame 1.5 m or 30 deg from the last one, none before.
   const TopometricMap& dm = run.distance_map;
   for (std::size_t k = 1, v = 0; k < run.frames.size(); ++k) {
@@ -158,7 +171,8 @@ TEST(TeachMapBuilder, BuildsAChainAtThePolicysFramesAndSkipsFailedOnes) {
 // 9 against 4).
 TEST(TeachMapBuilder, SimilarityPolicyIsDenserWhereTheSceneChanges) {
   sim::OpenLoopDrive drive(quick_teach_drive(sim::WorldKind::kCorridor, 25.0));
-  const TeachRun run = run_teach(drive);
+  // The method's claim is the score's (POL1): without the 2 m guard (POL1b).
+  const TeachRun run = run_teach(drive, {}, SimilarityPolicy::Options{0.95, std::numeric_limits<double>::infinity()});
   std::vector<double> similarity_x;  // true x of each vertex's frame
   for (std::size_t k = 0; k < run.frames.size(); ++k)
     if (run.similarity_steps[k].created) similarity_x.push_back(run.truth[k].translation().x());
@@ -214,15 +228,21 @@ TEST(CliTeach, WritesAMapThatLoadsWithItsSummaryAndFigure) {
   EXPECT_EQ(j["submaps"], map.size());
   EXPECT_EQ(j["submap_bytes"], map.submap_bytes());
   EXPECT_EQ(j["policy"], "similarity");
-  EXPECT_EQ(j["voxel_m"], 1.0);
-  EXPECT_EQ(map.vertex(0).submap.voxel_size(), 1.0);
+  EXPECT_EQ(j["voxel_m"], 0.5);
+  EXPECT_EQ(j["max_spacing_m"], 2.0);
+  EXPECT_EQ(map.vertex(0).submap.voxel_size(), 0.5);
   EXPECT_NE(r.err.find("submaps"), std::string::npos) << r.err;
   // The taught path length against the ground truth's at the scan times.
   const BoreasSequence s = BoreasSequence::open(seq);
   const std::vector<SE2d> truth = ground_truth_at_times(s.poses(), s.scan_times());
-  double length = 0;
-  for (std::size_t k = 1; k < truth.size(); ++k)
-    length += (truth[k].translation() - truth[k - 1].translation()).norm();
+  double length = 0, longest_step = 0;
+  for (std::size_t k = 1; k < truth.size(); ++k) {
+    const double step = (truth[k].translation() - truth[k - 1].translation()).norm();
+    length += step;
+    longest_step = std::max(longest_step, step);
+  }
+  // POL1b: no edge longer than the 2 m guard plus one frame's travel (and the odometry's error).
+  for (const MapEdge& e : map.edges()) EXPECT_LT(e.T_from_to.translation().norm(), 2.0 + longest_step + 0.05);
   const double last_vertex_share = map.path_length() / length;
   EXPECT_GT(last_vertex_share, 0.85);
   EXPECT_NEAR(j["path_length_m"].get<double>(), length, 0.02 * length);
@@ -230,18 +250,19 @@ TEST(CliTeach, WritesAMapThatLoadsWithItsSummaryAndFigure) {
   ASSERT_GT(png.size(), 8u);
   EXPECT_EQ(png[1], 'P');
 
-  // The distance policy with its own spacing, 0.5 m voxels, replacing the map.
+  // The distance policy with its own spacing, 1 m voxels, replacing the map.
   const auto d = test::run_drtr("teach " + test::quote(seq) + " --map " + test::quote(map_dir) +
-                                " --policy distance --spacing 4 --angle 45 --voxel 0.5 --no-figure");
+                                " --policy distance --spacing 4 --angle 45 --voxel 1 --no-figure");
   ASSERT_EQ(d.exit_code, 0) << d.err;
   const TopometricMap dm = load_map(map_dir);
-  EXPECT_EQ(dm.vertex(0).submap.voxel_size(), 0.5);
+  EXPECT_EQ(dm.vertex(0).submap.voxel_size(), 1.0);
   EXPECT_EQ(dm.attributes().at("policy"), "distance");
   for (const MapEdge& e : dm.edges()) EXPECT_GE(e.T_from_to.translation().norm(), 4.0 - 1e-9);
 
   // Usage errors exit 2; input errors exit 1 and leave no map.
   EXPECT_EQ(test::run_drtr("teach " + test::quote(seq) + " --map x --spacing 2").exit_code, 2);
   EXPECT_EQ(test::run_drtr("teach " + test::quote(seq) + " --map x --policy distance --tau 0.9").exit_code, 2);
+  EXPECT_EQ(test::run_drtr("teach " + test::quote(seq) + " --map x --policy distance --max-spacing 3").exit_code, 2);
   EXPECT_EQ(test::run_drtr("teach " + test::quote(seq)).exit_code, 2);
   const auto missing = test::run_drtr("teach " + test::quote(dir.file("nothing")) + " --map " +
                                       test::quote(dir.file("m2")));

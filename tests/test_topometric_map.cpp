@@ -236,7 +236,7 @@ std::vector<VoxelSubmap> real_submaps() {
   for (int k = 0; k < 4; ++k)
     out.push_back(VoxelSubmap::decode(
         VoxelSubmap::from_smoothed_scan(m, SE2d::from_xytheta(3.0 * k, -1.0 * k, 0.2 * k),
-                                        k % 2 ? VoxelSubmapOptions::off_road() : VoxelSubmapOptions::on_road())
+                                        VoxelSubmapOptions::with_voxel(k % 2 ? 0.5 : 1.0))
             .encode()));
   return out;
 }

@@ -38,8 +38,8 @@ struct Route {
   sim::MissionOptions options;
 };
 
-/// The built-in routes: structured and corridor with the on-road RAS6, offroad with the RAS3
-/// (0.5 m voxels); each about 90-120 m, a minute and a half or two at 1 m/s.
+/// The built-in routes: structured and corridor with the on-road RAS6, offroad with the RAS3;
+/// each about 90-120 m, a minute and a half or two at 1 m/s.
 Route make_route(const std::string& name, const DemoArgs& a) {
   Route r;
   r.name = name;
@@ -48,11 +48,9 @@ Route make_route(const std::string& name, const DemoArgs& a) {
   o.world = sim::world_kind_from_string(name);
   if (name == "offroad") {
     o.sensor = sensor_parameters<RAS3>();
-    o.teach.voxel = VoxelSubmapOptions::off_road();
     o.route_length_m = 90;
   } else {
     o.sensor = sensor_parameters<RAS6>();
-    o.teach.voxel = VoxelSubmapOptions::on_road();
     o.route_length_m = name == "corridor" ? 120 : 100;  // the corridor: 60 m approach, then 60 m inside
   }
   if (a.length > 0) o.route_length_m = a.length;

@@ -1,15 +1,18 @@
-// drtr teach SEQ --map MAPDIR [--policy similarity --tau T | --policy distance --spacing M
-//   --angle DEG] [--voxel M]: teach (ALGORITHMS.md section 3) over a Boreas-layout sequence. DRO on
-// every scan; the selected policy decides where a smoothed scan becomes a voxel submap; the
-// topometric map is saved atomically to MAPDIR (io/map_directory.hpp). Prints a summary (frames,
-// submaps, bytes, path length) and the JSON report, and draws the taught path with the submap
-// locations over the accumulated radar map (MAPDIR/teach.png unless --figure / --no-figure).
+// drtr teach SEQ --map MAPDIR [--policy similarity --tau T --max-spacing M | --policy distance
+//   --spacing M --angle DEG] [--voxel M]: teach (ALGORITHMS.md section 3) over a Boreas-layout
+// sequence. DRO on every scan; the selected policy decides where a smoothed scan becomes a voxel
+// submap; the topometric map is saved atomically to MAPDIR (io/map_directory.hpp). Prints a
+// summary (frames, submaps, bytes, path length) and the JSON report, and draws the taught path
+// with the submap locations over the accumulated radar map (MAPDIR/teach.png unless --figure /
+// --no-figure).
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <iostream>
+#include <limits>
 #include <memory>
 
 #include "commands.hpp"
@@ -31,9 +34,10 @@ struct TeachArgs {
   std::string map;
   std::string policy = "similarity";
   double tau = SimilarityPolicy::Options{}.tau;
+  double max_spacing = SimilarityPolicy::Options{}.max_spacing_m;  // 0 on the command line: none
   double spacing = DistancePolicy::Options{}.spacing_m;
   double angle = DistancePolicy::Options{}.angle_deg;
-  double voxel = 0;  // 0: by sensor
+  double voxel = 0;  // 0: VoxelSubmapOptions' default
   std::string sensor;
   bool no_gyro = false;
   long frames = 0;
@@ -97,6 +101,7 @@ void run(const TeachArgs& a, Context& context) {
                    : a.policy == "global" ? SubmapPolicyKind::kGlobal
                                           : SubmapPolicyKind::kSimilarity;
   options.similarity.tau = a.tau;
+  options.similarity.max_spacing_m = a.max_spacing > 0 ? a.max_spacing : std::numeric_limits<double>::infinity();
   options.distance.spacing_m = a.spacing;
   options.distance.angle_deg = a.angle;
 
@@ -110,8 +115,6 @@ void run(const TeachArgs& a, Context& context) {
     const ScanImagef scan = seq.read_scan(i, read_options);
     if (!dro) {
       dro = std::make_unique<DirectRadarOdometry<float>>(scan.sensor);
-      const bool off_road = std::string(scan.sensor.name) == RAS3::kName;
-      options.voxel = off_road ? VoxelSubmapOptions::off_road() : VoxelSubmapOptions::on_road();
       if (a.voxel > 0) options.voxel.voxel_m = a.voxel;
       teach = std::make_unique<TeachMapBuilder<float>>(scan.sensor.name, options);
       teach->map().attributes()["sequence"] = seq.root();
@@ -137,9 +140,10 @@ void run(const TeachArgs& a, Context& context) {
   report["frames"] = count;
   report["odometry_failures"] = failures;
   report["policy"] = to_string(options.policy);
-  if (options.policy == SubmapPolicyKind::kSimilarity)
+  if (options.policy == SubmapPolicyKind::kSimilarity) {
     report["tau"] = options.similarity.tau;
-  else if (options.policy == SubmapPolicyKind::kDistance)
+    if (std::isfinite(options.similarity.max_spacing_m)) report["max_spacing_m"] = options.similarity.max_spacing_m;
+  } else if (options.policy == SubmapPolicyKind::kDistance)
     report["spacing_m"] = options.distance.spacing_m, report["angle_deg"] = options.distance.angle_deg;
   report["voxel_m"] = options.voxel.voxel_m;
   report["submaps"] = map.size();
@@ -181,13 +185,17 @@ void add_teach_command(CLI::App& app, Context& context) {
   cmd->add_option("--tau", a->tau, "similarity policy: a submap when the score falls below tau")
       ->check(CLI::Range(1e-6, 1.0))
       ->capture_default_str();
+  cmd->add_option("--max-spacing", a->max_spacing,
+                  "similarity policy: ... or when M metres from the active submap (0: the score alone)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   cmd->add_option("--spacing", a->spacing, "distance policy: a submap every M metres")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   cmd->add_option("--angle", a->angle, "distance policy: ... or every DEG degrees of turn")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
-  cmd->add_option("--voxel", a->voxel, "voxel size nu [m] (default 1.0, 0.5 for the off-road RAS3)")
+  cmd->add_option("--voxel", a->voxel, "voxel size nu [m] (default 0.5)")
       ->check(CLI::PositiveNumber);
   cmd->add_option("--sensor", a->sensor,
                   "sensor model (RAS6, RAS3, CIR204-H, CTS350-X); default: from the PNG width");
@@ -199,8 +207,8 @@ void add_teach_command(CLI::App& app, Context& context) {
   cmd->callback([a, cmd, &context] {
     if (a->policy != "distance" && (cmd->count("--spacing") || cmd->count("--angle")))
       throw CLI::ValidationError("--spacing/--angle", "apply to --policy distance only");
-    if (a->policy != "similarity" && cmd->count("--tau"))
-      throw CLI::ValidationError("--tau", "applies to --policy similarity only");
+    if (a->policy != "similarity" && (cmd->count("--tau") || cmd->count("--max-spacing")))
+      throw CLI::ValidationError("--tau/--max-spacing", "apply to --policy similarity only");
     run(*a, context);
   });
 }

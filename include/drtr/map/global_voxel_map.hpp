@@ -27,7 +27,7 @@ namespace drtr {
 
 class GlobalVoxelMap {
  public:
-  explicit GlobalVoxelMap(double voxel_m = 1.0) : voxel_m_(voxel_m) {
+  explicit GlobalVoxelMap(double voxel_m = VoxelSubmapOptions{}.voxel_m) : voxel_m_(voxel_m) {
     ensure(std::isfinite(voxel_m) && voxel_m > 0, ErrorCode::kInvalidArgument, "global map: voxel size > 0");
   }
   double voxel_size() const { return voxel_m_; }

@@ -4,7 +4,16 @@
 //   (POL1) similarity policy (DRT&R): a new submap when the similarity score s (similarity.hpp)
 //          between the active submap's smoothed scan and the current one falls below tau
 //          (default 0.95): the scene has changed enough that the active submap no longer
-//          describes it.
+//          describes it;
+//   (POL1b) or when the radar is max_spacing (default 2 m) from the active submap: not in the
+//          method, a guard for self-similar scenes. Along a corridor the score stays above tau
+//          for many metres (the walls look the same from anywhere inside), but the texture that
+//          fixes the along-track position decorrelates with the viewpoint, and the longitudinal
+//          error of DRL grows with the live frame's distance dx from its vertex (corridor world,
+//          4 repeats, 1 m voxels: 4.4 cm RMS at |dx| < 0.5 m, 8 cm at 2-3 m, 14 cm beyond 4 m;
+//          with the guard the corridor's 65 submaps become 199 and its RMS 6.1 -> 4.8 cm at
+//          0.5 m voxels). Where the scene changes, the score creates submaps sooner (the offroad
+//          world: 165 with the guard, 166 without). Infinity: the score alone.
 //   (POL2) distance policy (the RT&R baseline): a new submap when the radar has moved at least
 //          spacing (default 1.5 m) or turned at least angle (default 30 deg) since the active
 //          submap, judged on the odometry pose T_submap_current.
@@ -12,6 +21,7 @@
 #pragma once
 
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include "drtr/core/error.hpp"
@@ -24,15 +34,21 @@ class SimilarityPolicy {
  public:
   struct Options {
     double tau = 0.95;  ///< create a submap when s < tau; in (0, 1]
+    double max_spacing_m = 2.0;  ///< [m] (POL1b) > 0; infinity: none
   };
   SimilarityPolicy() : SimilarityPolicy(Options{}) {}
   explicit SimilarityPolicy(const Options& options) : options_(options) {
     ensure(std::isfinite(options.tau) && options.tau > 0 && options.tau <= 1,
            ErrorCode::kInvalidArgument, "similarity policy: tau must be in (0, 1]");
+    ensure(options.max_spacing_m > 0, ErrorCode::kInvalidArgument,
+           "similarity policy: the maximum spacing must be > 0 (infinity: none)");
   }
   const Options& options() const { return options_; }
-  /// True when a submap is due at similarity `s` (a non-finite s counts as changed).
-  bool should_create(double s) const { return !(s >= options_.tau); }
+  /// True when a submap is due at similarity `s` (a non-finite s counts as changed) with the radar
+  /// at T_submap_current in the active submap's frame (a non-finite pose counts as moved).
+  bool should_create(double s, const SE2<double>& T_submap_current) const {
+    return !(s >= options_.tau) || !(T_submap_current.translation().norm() < options_.max_spacing_m);
+  }
 
  private:
   Options options_;

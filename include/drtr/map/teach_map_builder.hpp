@@ -48,7 +48,7 @@ struct TeachOptions {
   SubmapPolicyKind policy = SubmapPolicyKind::kSimilarity;
   SimilarityPolicy::Options similarity;  ///< tau 0.95
   DistancePolicy::Options distance;      ///< 1.5 m / 30 deg
-  VoxelSubmapOptions voxel;              ///< nu 1.0 m (on-road); VoxelSubmapOptions::off_road(): 0.5
+  VoxelSubmapOptions voxel;              ///< nu 0.5 m
   /// [m] half-side of the patches scored by the similarity policy; the radar's useful range.
   double similarity_radius_m = 70.0;
   /// [m/px] pixel of the patches: the smoothed scan reduced by means over factor x factor pixels,
@@ -90,7 +90,10 @@ class TeachMapBuilder {
     auto& a = map_.attributes();
     a["policy"] = to_string(options.policy);
     if (options.policy == SubmapPolicyKind::kSimilarity)
+    {
       a["tau"] = std::to_string(options.similarity.tau);
+      a["max_spacing_m"] = std::to_string(options.similarity.max_spacing_m);
+    }
     else if (options.policy == SubmapPolicyKind::kGlobal)
       a["global_spacing_m"] = std::to_string(options.global_spacing_m);
     else {
@@ -138,7 +141,7 @@ class TeachMapBuilder {
         step.similarity = active_patch_.energy > 0
                               ? similarity_score(active_patch_, *patch, SE2<Scalar>(Scalar(0), d))
                               : 0.0;
-        create = similarity_policy_.should_create(step.similarity);
+        create = similarity_policy_.should_create(step.similarity, edge_.T_vertex_current());
         if (create) {
           active_patch_ = std::move(*patch);
           active_centre_ = centre;

@@ -18,8 +18,8 @@
 //        maximum; decoding gives q scale / 65535.
 // decode() checks the magic, version, sizes, index ranges and the checksum, and names the problem.
 // Cost: (V1) samples M on one rotated lattice per voxel row (SmoothedScan::map_lattice, no SE2
-// product per sample); about 1.3 ms for RAS6 on-road, 7.7 ms for RAS3 off-road (bench_map
-// BM_VoxelSubmapCreate_*), memory-bound on the window.
+// product per sample); at 0.5 m voxels about 7.9 ms for RAS6 (0.1 m map), 10.7 ms for RAS3
+// (0.05 m map; bench_map BM_VoxelSubmapCreate_*), memory-bound on the window.
 #pragma once
 
 #include <Eigen/Core>
@@ -37,15 +37,21 @@
 namespace drtr {
 
 struct VoxelSubmapOptions {
-  double voxel_m = 1.0;        ///< [m] nu: 1.0 on-road (default), 0.5 off-road
+  /// [m] nu. 0.5 on every sensor: ALGORITHMS.md's off-road value. Its on-road 1.0 m samples the
+  /// live image (blurred by 0.3 m, DRL) too sparsely for the thin lines of walls seen at grazing
+  /// incidence: the corridor world's lateral estimate followed the lateral offset by 20 mm per
+  /// metre (0.5 m: 2.5 mm), and the structured and corridor repeats are more precise with 0.5 m
+  /// (README, the localization tables), at 3-4 times the bytes per submap and about 1 ms more
+  /// Gauss-Newton per frame.
+  double voxel_m = 0.5;
   double radius_m = 70.0;      ///< [m] voxels whose centre is farther from the radar are not kept
   int samples_per_side = 4;    ///< k of (V1), >= 1
   double min_intensity = 1e-4; ///< voxels at or below are dropped
 
-  static VoxelSubmapOptions on_road() { return VoxelSubmapOptions{}; }
-  static VoxelSubmapOptions off_road() {
+  /// The default with voxels of nu metres.
+  static VoxelSubmapOptions with_voxel(double nu) {
     VoxelSubmapOptions o;
-    o.voxel_m = 0.5;
+    o.voxel_m = nu;
     return o;
   }
   void validate() const {
