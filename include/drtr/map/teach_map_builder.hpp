@@ -6,8 +6,8 @@
 //   1. accumulate the edge from the active vertex with F_k.T_prev_curr (topometric_map.hpp E-ACC);
 //   2. the first usable frame creates vertex 0;
 //   3. similarity policy: score the patch of M_k around the radar against the active vertex's
-//      (similarity.hpp SIM1 on the SIM2 reduction); distance policy: judge the accumulated
-//      T_vertex_current (submap_policy.hpp POL1 / POL2);
+//      (similarity.hpp SIM1 on the SIM2 reduction) and judge the accumulated T_vertex_current's
+//      distance; distance policy: judge T_vertex_current (submap_policy.hpp POL1, POL1b / POL2);
 //   4. when due: a voxel submap of M_k at T_map_k (voxel_submap.hpp V1), a vertex at the
 //      odometry pose F_k.T_first_curr with the path length so far, and an edge from the active
 //      vertex carrying the accumulated pose and covariance; it becomes the active vertex.
@@ -46,7 +46,7 @@ inline const char* to_string(SubmapPolicyKind k) {
 
 struct TeachOptions {
   SubmapPolicyKind policy = SubmapPolicyKind::kSimilarity;
-  SimilarityPolicy::Options similarity;  ///< tau 0.95
+  SimilarityPolicy::Options similarity;  ///< tau 0.95, at most 2 m apart
   DistancePolicy::Options distance;      ///< 1.5 m / 30 deg
   VoxelSubmapOptions voxel;              ///< nu 0.5 m
   /// [m] half-side of the patches scored by the similarity policy; the radar's useful range.
@@ -89,14 +89,12 @@ class TeachMapBuilder {
            ErrorCode::kInvalidArgument, "teach: the similarity radius and resolution must be positive");
     auto& a = map_.attributes();
     a["policy"] = to_string(options.policy);
-    if (options.policy == SubmapPolicyKind::kSimilarity)
-    {
+    if (options.policy == SubmapPolicyKind::kSimilarity) {
       a["tau"] = std::to_string(options.similarity.tau);
       a["max_spacing_m"] = std::to_string(options.similarity.max_spacing_m);
-    }
-    else if (options.policy == SubmapPolicyKind::kGlobal)
+    } else if (options.policy == SubmapPolicyKind::kGlobal) {
       a["global_spacing_m"] = std::to_string(options.global_spacing_m);
-    else {
+    } else {
       a["spacing_m"] = std::to_string(options.distance.spacing_m);
       a["angle_deg"] = std::to_string(options.distance.angle_deg);
     }
