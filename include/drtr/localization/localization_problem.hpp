@@ -8,11 +8,11 @@
 //        points x_v + o_ab, o_ab = ((a + 1/2) nu / q - nu / 2, (b + 1/2) nu / q - nu / 2), as the
 //        voxel (voxel_submap.hpp V1) is the mean of the teach's smoothed scan over its square;
 //        q = footprint_samples, 1 by default: Mhat(p_v) at the centre, the specification's
-//        formula. q = 2 is a trade, measured: against the centre sample a wall's position inside
-//        its 1 m voxel is lost, and in the corridor world the lateral estimate is pulled towards
-//        where the submap was taken by 23 mm per metre of lateral offset (q = 2: 3.8 mm), but
-//        q = 2 loses precision elsewhere (structured repeats 1.4 -> 1.7 cm lateral; in the
-//        closed-loop demo the offroad route no longer re-acquires after its radar outage).
+//        formula. With 1 m voxels the centre sample loses a wall's position inside its voxel (the
+//        corridor world's lateral estimate followed the offset by 23 mm per metre; q = 2: 3.8 mm,
+//        at a loss of precision elsewhere); the default 0.5 m voxels (voxel_submap.hpp) remove
+//        that with the centre sample (2.5 mm per metre), and q = 2 adds nothing there (corridor,
+//        1 m off: mean lateral error -1.6 mm against -1.2 mm).
 //   (R2) w_v = 1 / (sigma_m^2 sum_i b_i^2 + (k_r r_v)^2), b_i the bilinear weights of the sample
 //        (for the mean of q^2 samples: their weights / q^2), r_v = |T^-1 x_v| the voxel's range
 //        from the live radar; sigma_m = 0.1, k_r = 0.0005.
