@@ -85,7 +85,7 @@ drtr::ScanImagef moved_scan(const drtr::ScanImagef& snapshot, const Eigen::Vecto
     row -= std::floor(row / N) * N;
     const double bin = s.bin_of_range(r);
     if (bin < 0 || bin > M - 1) return 0.0f;
-    const int r0 = static_cast<int>(row), b0 = static_cast<int>(bin);
+    const int r0 = static_cast<int>(row) % N, b0 = static_cast<int>(bin);  // row may round to N
     const int r1 = (r0 + 1) % N, b1 = std::min(b0 + 1, M - 1);
     const double fr = row - r0, fb = bin - b0;
     const auto& I = snapshot.intensity;

@@ -546,7 +546,7 @@ TEST(RunConfig, UnknownKeysAreRefusedByTheirPathAtEveryDepth) {
        {"test.json: odometri: unknown key (did you mean odometry?)", "known keys: sensor, odometry"}},
       {R"({"odometry": {"newton": {"max_iteratons": 3}}})",
        {"test.json: odometry.newton.max_iteratons: unknown key (did you mean max_iterations?)",
-        "known keys: step_tolerance, relative_tolerance, max_iterations, max_backtracks, max_step"}},
+        "known keys: step_tolerance, relative_tolerance, max_iterations, max_backtracks, noise_tolerance, max_step"}},
       {R"({"simulation": {"world_options": {"path": {"turn_radiu": 5}}}})",
        {"simulation.world_options.path.turn_radiu: unknown key",
         "turn_radius, transition_length, sample_spacing"}},

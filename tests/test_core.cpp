@@ -170,6 +170,11 @@ TEST(ScanImage, ValidateNamesTheProblem) {
   ScanImagef d = make_scan();
   d.intensity(5, 5) = std::numeric_limits<float>::quiet_NaN();
   expect_error(d, ErrorCode::kNumerical, "NaN");
+  for (const float bad : {std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity()}) {
+    ScanImagef inf = make_scan();
+    inf.intensity(inf.azimuths() - 1, inf.bins() - 1) = bad;  // the last bin of the last row
+    expect_error(inf, ErrorCode::kNumerical, "Inf");
+  }
   ScanImagef e = make_scan();
   e.valid.pop_back();
   expect_error(e, ErrorCode::kInconsistent, "one entry per image row");

@@ -105,7 +105,10 @@ struct ScanImage {
     ensure(wraps <= 1, ErrorCode::kInconsistent,
            what + ": encoder counts go backwards " + std::to_string(wraps) +
                " times; a scan covers at most one revolution");
-    ensure(intensity.allFinite(), ErrorCode::kNumerical, what + ": intensities contain NaN or Inf");
+    // x * 0 is 0 for every finite x and NaN for NaN and Inf: one vectorised sum checks them all
+    // (allFinite() compares element by element, several times slower on a 1.5 M-bin scan).
+    ensure(intensity.size() == 0 || (intensity.array() * Scalar(0)).sum() == Scalar(0),
+           ErrorCode::kNumerical, what + ": intensities contain NaN or Inf");
   }
 
   /// [us, UTC] the scan's name time: the time of the azimuth `naming` says (the file name of a

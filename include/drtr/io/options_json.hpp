@@ -298,6 +298,7 @@ void for_each_field(V& v, NewtonOptions& o) {
   v.field("relative_tolerance", o.relative_tolerance, non_negative());
   v.field("max_iterations", o.max_iterations, at_least(1));
   v.field("max_backtracks", o.max_backtracks, non_negative());
+  v.field("noise_tolerance", o.noise_tolerance, non_negative());
   v.field("max_step", o.max_step, positive());  // [m/s, m/s, rad/s]
 }
 
@@ -389,6 +390,7 @@ void for_each_field(V& v, DirectRadarOdometryOptions& o) {
   v.field("pair_prediction_weight", o.pair_prediction_weight, interval(0, 1));
   v.field("pair_prediction_rotation_weight", o.pair_prediction_rotation_weight, interval(0, 1));
   v.nested("pair_prediction_alignment", o.pair_prediction_alignment);
+  v.nested("recovery_settling_alignment", o.recovery_settling_alignment);
 }
 
 template <typename V>

@@ -216,6 +216,15 @@ struct DirectRadarOdometryOptions {
   /// Scans after a recovery of unknown motion whose motion comes from the pair alignment too
   /// (warm-started), while the map holds few scans.
   int recovery_settling_frames = 3;
+  /// The pair alignment of those scans: from the previous scan's motion, close, so without the
+  /// pooled first stage and with half the steps (RAS3 at 3 m/s: 4.6 cm worst against 4.3 cm
+  /// with pair_alignment, at 60 % of the time; fewer pixels lose accuracy: 6.1 cm with 3000).
+  ScanPairAlignmentOptions recovery_settling_alignment = [] {
+    ScanPairAlignmentOptions o;
+    o.pool_bins = 1;
+    o.max_iterations = 4;
+    return o;
+  }();
   /// Free (not in the reference): the prediction of each scan's start refined by the pair
   /// alignment with the previous scan, (R1): the start is moved by these fractions of the way
   /// from the constant-velocity prediction to the aligned pose (translation; rotation without
@@ -331,7 +340,8 @@ class DirectRadarOdometry {
         bias_(bias_options(options)),
         search_(options.motion_search),
         aligner_(options.pair_alignment),
-        corrector_(options.pair_prediction_alignment) {
+        corrector_(options.pair_prediction_alignment),
+        settler_(options.recovery_settling_alignment) {
     ensure(options.max_acceleration_mps2 > 0 && options.max_time_gap_factor > 1 &&
                options.min_init_speed_mps >= 0 && options.min_pixels >= 0 &&
                options.doppler_weight >= 0 && options.doppler_hessian_step_mps > 0 &&
@@ -942,14 +952,17 @@ class DirectRadarOdometry {
       add_message(frame, what + ": the global search found no match: motion predicted");
       return std::nullopt;
     }
-    aligner_.set_reference(a.pre, a.azimuths, res, off);
+    // The settling scans (no search) use their own aligner; set_reference costs as much as a
+    // few alignment steps.
+    ScanPairAligner<Scalar>& pair = search ? aligner_ : settler_;
+    pair.set_reference(a.pre, a.azimuths, res, off);
     if (!unknown) {
       ScanMotion motion_a{a.velocity, a.yaw_rate, a.used_gyro && gyro ? signal : nullptr, a.start_us};
       ScanMotion motion_b{previous_.velocity, previous_.yaw_rate, gyro ? signal : nullptr, frame.start_us};
       const SE2d& P0 = found.T_a_b;
       const ScanPairAlignmentResult r =
-          aligner_.align(pre_, azimuths, dt, PairMotionModel::kRelativePose,
-                         Eigen::Vector4d(P0.x(), P0.y(), P0.angle(), 0), nullptr, 0, &motion_a, &motion_b);
+          pair.align(pre_, azimuths, dt, PairMotionModel::kRelativePose,
+                     Eigen::Vector4d(P0.x(), P0.y(), P0.angle(), 0), nullptr, 0, &motion_a, &motion_b);
       if (!r.ok) {
         add_message(frame, what + ": the pair alignment failed: motion predicted");
         return std::nullopt;
@@ -979,7 +992,7 @@ class DirectRadarOdometry {
       z0 = gyro ? Eigen::Vector4d(u.x(), u.y(), 0, 0) : Eigen::Vector4d(u.x(), u.y(), a.yaw_rate, 0);
     }
     const ScanPairAlignmentResult r =
-        aligner_.align(pre_, azimuths, dt, model, z0, gyro ? signal : nullptr, a.start_us);
+        pair.align(pre_, azimuths, dt, model, z0, gyro ? signal : nullptr, a.start_us);
     if (!r.ok) {
       add_message(frame, what + ": the pair alignment failed: motion predicted");
       return std::nullopt;
@@ -1172,6 +1185,7 @@ class DirectRadarOdometry {
   MotionSearch<Scalar> search_;
   ScanPairAligner<Scalar> aligner_;
   ScanPairAligner<Scalar> corrector_;
+  ScanPairAligner<Scalar> settler_;   // (R0) the settling scans' alignment
   int direction_ = 0;                  // sign of the last clearly non-zero v_x, for kReversal
   SE2<double> T_map_first_report_;
   int frame_index_ = 0;

@@ -18,7 +18,10 @@
 // smooth model's gradient g and Hessian H at x (H negative definite near a maximum),
 //   (N1) (-H + mu D) delta = g,  D = diag(|H_ii|) (Levenberg-Marquardt damping, mu = 0 first),
 //   (N2) accept x + delta when J increases, else mu <- max(4 mu, 1e-3) and retry (at most
-//        max_backtracks rejections; then stop: no ascent left at this scale); a (-H + mu D)
+//        max_backtracks rejections; then stop: no ascent left at this scale), except that once
+//        a step was accepted, a rejected one whose predicted gain is below noise_tolerance |J|
+//        is J's float noise and ends the solve (the retries cost 4 evaluations on half the
+//        frames of a drive); a (-H + mu D)
 //        that is not positive definite raises mu the same way without counting,
 //   (N3) stop when |delta| < step_tolerance or the relative increase of J, achieved or predicted
 //        by the model (g^T delta - delta^T A delta / 2), < relative_tolerance, or after
@@ -91,6 +94,10 @@ struct NewtonOptions {
   /// Rejected trials (J decreased) per step before stopping: near the optimum the float sums of
   /// J are noisy at the 1e-7 level, and a rejected Newton step there means the noise floor.
   int max_backtracks = 3;
+  /// Once a step was accepted, a rejected trial whose predicted gain is below this fraction of J
+  /// ends the solve: the float sums of J (about 1e5 pixels) are noisy at this level, and the
+  /// damped retries of (N2) would spend up to max_backtracks evaluations on the noise.
+  double noise_tolerance = 1e-6;
   /// Largest change of each state component in one step ([m/s, m/s, rad/s]); a longer step is
   /// shortened (direction kept) so that a direction the objective hardly constrains (the yaw
   /// rate of a radar standing still) cannot jump far on a flat objective.
@@ -98,7 +105,7 @@ struct NewtonOptions {
 
   void validate() const {
     ensure(step_tolerance >= 0 && relative_tolerance >= 0 && max_iterations > 0 &&
-               max_backtracks >= 0 && (max_step.array() > 0).all(),
+               max_backtracks >= 0 && noise_tolerance >= 0 && (max_step.array() > 0).all(),
            ErrorCode::kInvalidArgument,
            "Newton options: tolerances >= 0, iterations > 0, backtracks >= 0, max_step > 0");
   }
@@ -243,6 +250,9 @@ SolverSummary solve_newton(Problem& problem, const Eigen::Vector3d& x0,
         break;
       }
       if (next.value < model.value) {  // (N2)
+        // After an accepted step, a rejected one that promised less than the float noise of J
+        // is that noise (more damping would only shorten the same step): converged.
+        if (improved && predicted <= options.noise_tolerance * std::abs(model.value)) break;
         mu = std::max(4 * mu, 1e-3);
         ++rejected;
         continue;

@@ -14,8 +14,10 @@
 //        (everything at or below its threshold) stays 0 and is counted as empty: no NaN ever.
 // Only the non-zero pixels of I take part in the objective; PreprocessedScan::pixels lists them.
 //
-// Cost: O(N |W| taps), no allocation per row; the overload taking a PreprocessedScan reuses its
-// buffers, so a pipeline that keeps one allocates nothing after the first scan of a given size.
+// Cost: O(N |W|) for the statistics and the threshold, plus taps per pixel above the threshold
+// (the blur is spread from the sparse y, bit-identical to the dense sum); no allocation per row,
+// and the overload taking a PreprocessedScan reuses its buffers, so a pipeline that keeps one
+// allocates nothing once its pixel list has reached its largest size.
 // Intensities must be finite (ScanImage::validate checks it); they are not re-checked here.
 #pragma once
 
@@ -24,6 +26,7 @@
 #include <algorithm>
 #include <cmath>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "drtr/core/error.hpp"
@@ -86,7 +89,7 @@ struct PreprocessedScan {
   /// Scratch of preprocess_scan (kernel g_j and the zero-padded row y), kept so that a reused
   /// PreprocessedScan allocates nothing; not part of the result.
   Eigen::Matrix<Scalar, Eigen::Dynamic, 1> scratch_kernel;
-  Eigen::Matrix<Scalar, Eigen::Dynamic, 1> scratch_padded;
+  std::vector<std::pair<int, int>> scratch_spans;  // [first, last] bins of a row that may be non-zero
 
   int azimuths() const { return static_cast<int>(image.rows()); }
   int bins() const { return static_cast<int>(image.cols()); }
@@ -162,10 +165,8 @@ void preprocess_scan(const ScanImage<Scalar>& scan, const PreprocessOptions& opt
 
   auto& kernel = out.scratch_kernel;
   detail::gaussian_kernel(options.blur_taps, options.blur_sigma_bins, kernel);
-  // y of (P2) with h zeros either side: the zero padding of (P3).
-  auto& padded = out.scratch_padded;
-  padded.resize(width + 2 * h);
-  padded.setZero();
+  const Scalar* g = kernel.data();
+  auto& spans = out.scratch_spans;
 
   for (int n = 0; n < rows; ++n) {
     const auto z = scan.intensity.row(n).segment(first, width);
@@ -174,45 +175,63 @@ void preprocess_scan(const ScanImage<Scalar>& scan, const PreprocessOptions& opt
     if (last < cols - 1) row.tail(cols - 1 - last).setZero();
     auto b = row.segment(first, width);
 
-    // (P1) in double: a 6848-bin float row loses digits in a float sum.
-    const double mean = z.template cast<double>().sum() / width;
-    const double var = (z.template cast<double>().array() - mean).square().sum() / width;
-    const double stddev = std::sqrt(var);
+    // (P1) in one pass, shifted by the row's first value against cancellation: Scalar sums over
+    // blocks of 64 bins (vectorised; exact for 8-bit and 16-bit counts), double across blocks
+    // (a 6848-bin float row loses digits in a single float sum).
+    const Scalar shift = z[0];
+    double s1 = 0, s2 = 0;
+    for (int k = 0; k < width; k += 64) {
+      const auto d = z.segment(k, std::min(64, width - k)).array() - shift;
+      s1 += static_cast<double>(d.sum());
+      s2 += static_cast<double>(d.square().sum());
+    }
+    const double mean_shifted = s1 / width;
+    const double stddev = std::sqrt(std::max(0.0, s2 / width - mean_shifted * mean_shifted));
+    const double mean = static_cast<double>(shift) + mean_shifted;
     out.row_mean[n] = static_cast<Scalar>(mean);
     out.row_std[n] = static_cast<Scalar>(stddev);
 
-    // (P2)
+    // (P2) and (P3): y is sparse (a few percent of the bins exceed the threshold), so each
+    // non-zero y_s is spread over b_{s-h..s+h} (zero padding: clipped to W). Every b_m receives
+    // its terms in the order of the sum of (P3), g_j y_(m+j-h) for increasing j, so the result is
+    // that of the dense sum to the last bit.
     const Scalar threshold = static_cast<Scalar>(mean + options.threshold_std * stddev);
-    auto y = padded.segment(h, width);
-    y = (z.transpose().array() - threshold).max(Scalar(0)).matrix();
-
-    // (P3), as a sum of shifted copies so Eigen vectorises along the row.
     b.setZero();
-    for (int j = 0; j < options.blur_taps; ++j)
-      b += kernel[j] * padded.segment(j, width).transpose();
+    Scalar* bm = b.data();
+    const Scalar* zm = z.data();
+    // Blocks of 16 bins below the threshold are skipped; `spans` lists where b may be non-zero.
+    spans.clear();
+    for (int k = 0; k < width; k += 16) {
+      const int k_end = std::min(width, k + 16);
+      if (!(z.segment(k, k_end - k).maxCoeff() > threshold)) continue;
+      const int lo = std::max(0, k - h), hi = std::min(width - 1, k_end - 1 + h);
+      if (!spans.empty() && lo <= spans.back().second + 1)
+        spans.back().second = hi;
+      else
+        spans.emplace_back(lo, hi);
+      for (int s_bin = k; s_bin < k_end; ++s_bin) {
+        const Scalar y = zm[s_bin] - threshold;
+        if (!(y > Scalar(0))) continue;
+        const int m0 = std::max(0, s_bin - h), m1 = std::min(width - 1, s_bin + h);
+        for (int m = m0; m <= m1; ++m) bm[m] += g[s_bin + h - m] * y;
+      }
+    }
 
     // (P4) a division, not a product with the reciprocal, so the maximum becomes exactly 1.
-    const Scalar peak = b.maxCoeff();
+    Scalar peak = 0;
+    for (const auto& [lo, hi] : spans) peak = std::max(peak, b.segment(lo, hi - lo + 1).maxCoeff());
     if (!(peak > Scalar(0))) {
-      b.setZero();
       ++out.empty_rows;
       continue;
     }
     out.row_max[n] = peak;
-    b /= peak;
-  }
-
-  // Built from the stored values so the list and the image agree exactly (a float blur tail can
-  // underflow to 0).
-  std::size_t nonzero = 0;
-  for (int n = 0; n < rows; ++n)
-    nonzero += static_cast<std::size_t>(
-        (out.image.row(n).segment(first, width).array() != Scalar(0)).count());
-  out.pixels.reserve(nonzero);
-  for (int n = 0; n < rows; ++n) {
-    const Scalar* p = out.image.row(n).data();
-    for (int m = first; m <= last; ++m)
-      if (p[m] != Scalar(0)) out.pixels.push_back({n, m, p[m]});
+    // Listed from the stored values so the list and the image agree exactly (a float blur tail
+    // can underflow to 0).
+    for (const auto& [lo, hi] : spans) {
+      b.segment(lo, hi - lo + 1) /= peak;
+      for (int m = lo; m <= hi; ++m)
+        if (bm[m] != Scalar(0)) out.pixels.push_back({n, first + m, bm[m]});
+    }
   }
 }
 
