@@ -37,29 +37,29 @@ const std::string kRadiate = kData + "/radiate/fog_6_0-first4";
 
 // --- decoding -----------------------------------------------------------------------------------
 
-void BM_Decode_Ras6Frame(benchmark::State& state) {
+/// One decode of a real scan per iteration, by `read` (the readers' own decoding, as a run uses it).
+template <typename Read>
+void decode_each_iteration(benchmark::State& state, Read read) {
   for (auto _ : state) {
-    const drtr::ScanImagef scan = drtr::read_polar_png(kRas6Frame);
+    const drtr::ScanImagef scan = read();
     benchmark::DoNotOptimize(scan.intensity.data());
   }
+}
+
+void BM_Decode_Ras6Frame(benchmark::State& state) {
+  decode_each_iteration(state, [] { return drtr::read_polar_png(kRas6Frame); });
 }
 BENCHMARK(BM_Decode_Ras6Frame)->Unit(benchmark::kMillisecond);
 
 void BM_Decode_OxfordScan(benchmark::State& state) {
   const auto seq = drtr::OxfordSequence::open(kOxfordPair);
-  for (auto _ : state) {
-    const drtr::ScanImagef scan = seq->read_scan(0);
-    benchmark::DoNotOptimize(scan.intensity.data());
-  }
+  decode_each_iteration(state, [&] { return seq->read_scan(0); });
 }
 BENCHMARK(BM_Decode_OxfordScan)->Unit(benchmark::kMillisecond);
 
 void BM_Decode_RadiateScan(benchmark::State& state) {
   const auto seq = drtr::RadiateSequence::open(kRadiate);
-  for (auto _ : state) {
-    const drtr::ScanImagef scan = seq->read_scan(0);
-    benchmark::DoNotOptimize(scan.intensity.data());
-  }
+  decode_each_iteration(state, [&] { return seq->read_scan(0); });
 }
 BENCHMARK(BM_Decode_RadiateScan)->Unit(benchmark::kMillisecond);
 

@@ -20,9 +20,8 @@
 //   (N2) accept x + delta when J increases, else mu <- max(4 mu, 1e-3) and retry (at most
 //        max_backtracks rejections; then stop: no ascent left at this scale), except that once
 //        a step was accepted, a rejected one whose predicted gain is below noise_tolerance |J|
-//        is J's float noise and ends the solve (the retries cost 4 evaluations on half the
-//        frames of a drive); a (-H + mu D)
-//        that is not positive definite raises mu the same way without counting,
+//        is J's float noise and ends the solve at once; a (-H + mu D) that is not positive
+//        definite raises mu the same way without counting,
 //   (N3) stop when |delta| < step_tolerance or the relative increase of J, achieved or predicted
 //        by the model (g^T delta - delta^T A delta / 2), < relative_tolerance, or after
 //        max_iterations accepted steps.
@@ -91,12 +90,12 @@ struct NewtonOptions {
   double step_tolerance = 1e-5;       ///< stop when |delta| is shorter [state units]
   double relative_tolerance = 1e-9;   ///< stop when J grows (or would grow) by less than this fraction
   int max_iterations = 30;            ///< accepted steps at most
-  /// Rejected trials (J decreased) per step before stopping: near the optimum the float sums of
-  /// J are noisy at the 1e-7 level, and a rejected Newton step there means the noise floor.
+  /// Rejected trials (J decreased) per step before stopping (N2).
   int max_backtracks = 3;
   /// Once a step was accepted, a rejected trial whose predicted gain is below this fraction of J
-  /// ends the solve: the float sums of J (about 1e5 pixels) are noisy at this level, and the
-  /// damped retries of (N2) would spend up to max_backtracks evaluations on the noise.
+  /// ends the solve: the float sums of J (about 1e5 pixels) are noisy at the 1e-7 to 1e-6 level,
+  /// and the damped retries would spend max_backtracks evaluations on that noise (measured: on
+  /// half the frames of a drive).
   double noise_tolerance = 1e-6;
   /// Largest change of each state component in one step ([m/s, m/s, rad/s]); a longer step is
   /// shortened (direction kept) so that a direction the objective hardly constrains (the yaw
