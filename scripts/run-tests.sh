@@ -29,7 +29,7 @@ cmake --build build/asan -j "$jobs"
 # Not here, only in the Release stage: the end-to-end behaviour checks on long simulated drives
 # (their code paths run under the sanitizers in the shorter tests of the same modules;
 # instrumented they take a minute each).
-release_only='^(TeachMapBuilder\.SimilarityPolicyIsDenserWhereTheSceneChanges|RepeatLocalizer\.LocalizesARepeatSurvivesFailedFramesAndFlagsLeavingThePath|DroPipeline\.Ras6StructuredWith(out)?Gyro|DroPipeline\.Ras3OffroadWithGyro|Sensors/MovingStart\..*|MovingStart\.RestartAndTimeGap|GyroBiasWhileMoving\.ConvergesWithoutAStandstill)$'
+release_only='^(TeachMapBuilder\.SimilarityPolicyIsDenserWhereTheSceneChanges|RepeatLocalizer\.LocalizesARepeatSurvivesFailedFramesAndFlagsLeavingThePath|DroPipeline\.Ras6StructuredWith(out)?Gyro|DroPipeline\.Ras3OffroadWithGyro|Sensors/MovingStart\..*|MovingStart\.RestartAndTimeGap|MovingStart\.ChangingYawRateWithoutGyro|GyroBiasWhileMoving\.ConvergesWithoutAStandstill)$'
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1 \
   LSAN_OPTIONS=suppressions="$PWD/tests/lsan.supp" \
   ctest --test-dir build/asan --output-on-failure -j "$jobs" -E "$release_only"

@@ -397,4 +397,35 @@ TEST(OdometrySolver, StatusesAndOptions) {
   EXPECT_THROW(drtr::solve_gradient_ascent(q, Eigen::Vector3d::Zero(), bad_ascent), drtr::Error);
 }
 
+// A narrow peak in the yaw rate whose smooth model is far too flat (as DRO's is a scan away from
+// the optimum): the Newton step is clipped to max_step and overshoots the peak. Damping alone
+// leaves the clipped component at its limit, so the retries repeated the overshoot and the solve
+// ended at x0 (kNoProgress); (N2) halves the limit on each rejection: 0.2, 0.1, then 0.05 lands on
+// the peak.
+struct NarrowPeakProblem {
+  double peak = 0.04, width = 0.02;  // [rad/s]
+  int dimension() const { return 3; }
+  drtr::ObjectiveDerivatives smooth_model(const Eigen::Vector3d& x) {
+    drtr::ObjectiveDerivatives d;
+    const double e = x[2] - peak;
+    const double bump = std::exp(-e * e / (2 * width * width));
+    d.value = bump - 0.5 * (x[0] * x[0] + x[1] * x[1]);
+    d.gradient = Eigen::Vector3d(-x[0], -x[1], -e / (width * width) * bump);
+    d.hessian = Eigen::Vector3d(-1, -1, -1).asDiagonal();  // the too-flat model
+    return d;
+  }
+  double value(const Eigen::Vector3d& x) { return smooth_model(x).value; }
+  drtr::ObjectiveDerivatives gradient(const Eigen::Vector3d& x) { return smooth_model(x); }
+};
+
+TEST(OdometrySolver, ARejectedClippedStepIsShortenedNotRepeated) {
+  NarrowPeakProblem p;
+  const drtr::SolverSummary s = drtr::solve_newton(p, Eigen::Vector3d::Zero());
+  EXPECT_NE(s.status, drtr::SolverStatus::kNoProgress);
+  EXPECT_GE(s.iterations, 1);
+  EXPECT_GT(s.value, s.initial_value + 0.5);  // J(x0) = exp(-2) = 0.14, the peak 1
+  EXPECT_NEAR(s.x[2], p.peak, 0.015);
+  EXPECT_EQ(s.x.head<2>(), Eigen::Vector2d::Zero());
+}
+
 }  // namespace

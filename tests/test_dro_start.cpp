@@ -78,6 +78,7 @@ struct FrameErrors {
   int worst_translation_frame = -1, worst_yaw_frame = -1;
   double path_m = 0, path_estimate_m = 0;
   std::vector<OdometryFrame> frames;
+  std::vector<double> translation_m, yaw_deg;  // per frame (0 for the first)
   double path_error() const { return path_estimate_m / path_m - 1.0; }
 };
 
@@ -106,6 +107,11 @@ FrameErrors run_dro(const MovingDrive& drive, bool use_gyro, DirectRadarOdometry
       }
       e.path_m += motion.translation().norm();
       e.path_estimate_m += f.T_prev_curr.translation().norm();
+      e.translation_m.push_back(error.translation().norm());
+      e.yaw_deg.push_back(std::abs(error.angle()) * kRadToDeg);
+    } else {
+      e.translation_m.push_back(0.0);
+      e.yaw_deg.push_back(0.0);
     }
     previous = truth;
     e.frames.push_back(f);
@@ -326,6 +332,43 @@ TEST(MovingStart, RestartAndTimeGap) {
                 restart.worst_translation_m, restart.worst_yaw_deg);
     EXPECT_LE(g.worst_translation_m, 0.05) << "gap, gyro " << gyro;
     EXPECT_LE(g.worst_yaw_deg, 0.2) << "gap, gyro " << gyro;
+  }
+}
+
+// A slalom without gyro: the yaw rate w_max sin(2 pi t / P) changes by up to 0.24 rad/s from
+// one scan to the next (0.94 rad/s^2). The two-scan mean of (A2)/(A3) lagged it by a scan (1.3-1.9
+// deg per frame on the RAS6, 2.4 deg on the CTS350-X), and the Newton retries of a clipped step
+// kept the previous scan's state on some frames; with the yaw acceleration (A2)/(A3) and the
+// halved step limit (N2), scored after the recovery's settling frames (the pair alignment models a
+// constant yaw rate over both scans): RAS6 0.15 deg, CTS350-X 0.32 deg, 6.7-10 cm (along-track).
+sim::MotionScript slalom(double speed, double w_max, double period_s, double duration_s) {
+  sim::MotionScript s = sim::cruise(speed, 0.0, duration_s);
+  s.segments.clear();
+  constexpr double kStep = 0.025;  // [s] piecewise-constant yaw rate, 10 steps per RAS6 scan
+  for (double t = 0; t < duration_s; t += kStep)
+    s.segments.push_back(sim::MotionSegment{kStep, speed, w_max * std::sin(2 * M_PI * (t + 0.5 * kStep) / period_s)});
+  return s;
+}
+
+TEST(MovingStart, ChangingYawRateWithoutGyro) {
+  for (const bool ras6 : {true, false}) {
+    const MovingDrive drive(ras6 ? sensor_parameters<RAS6>() : cts350x_oxford(), slalom(8.0, 0.3, 2.0, 7.0), 21);
+    for (const bool doppler : ras6 ? std::vector<bool>{true, false} : std::vector<bool>{false}) {
+      DirectRadarOdometryOptions o;
+      o.use_doppler = doppler;
+      const FrameErrors e = run_dro(drive, /*use_gyro=*/false, o);
+      double worst_m = 0, worst_deg = 0;
+      for (std::size_t k = 6; k < e.frames.size(); ++k) {
+        worst_m = std::max(worst_m, e.translation_m[k]);
+        worst_deg = std::max(worst_deg, e.yaw_deg[k]);
+      }
+      std::printf("slalom %s Doppler %d, frames 6-20: %.3f m, %.3f deg (all: %.3f m, %.3f deg)\n",
+                  drive.sensor.name, doppler, worst_m, worst_deg, e.worst_translation_m, e.worst_yaw_deg);
+      const std::string what = std::string(drive.sensor.name) + ", Doppler " + std::to_string(doppler);
+      EXPECT_LE(worst_deg, ras6 ? 0.2 : 0.4) << what;
+      EXPECT_LE(worst_m, 0.12) << what;  // a regression bound: the 5 cm does not hold here
+      for (const OdometryFrame& f : e.frames) EXPECT_FALSE(f.failed()) << what << ", frame " << f.index;
+    }
   }
 }
 

@@ -360,6 +360,7 @@ void for_each_field(V& v, DirectRadarOdometryOptions& o) {
   v.field("min_init_speed_mps", o.min_init_speed_mps, non_negative());
   v.field("acceleration_compensation", o.acceleration_compensation);
   v.field("prediction_smoothing", o.prediction_smoothing);
+  v.field("yaw_acceleration_noise", o.yaw_acceleration_noise, non_negative());
   v.field("max_acceleration_mps2", o.max_acceleration_mps2, positive());
   v.field("degraded_power", o.degraded_power, non_negative());
   v.field("min_pixels", o.min_pixels, non_negative());

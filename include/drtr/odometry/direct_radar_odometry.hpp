@@ -10,7 +10,12 @@
 //      acceleration_compensation the interval [t_{k-1}, t_k] is integrated with
 //        (A1) v = v_{k-1} + a ((t_k - t_{k-1}) / 2 - 3 T / 8),  a = (v_{k-1} - v_{k-3}) / (t_{k-1} - t_{k-3}),
 //      |a| <= max_acceleration (a = 0 until three scans follow a failed frame or a gap); with
-//      prediction_smoothing and no gyro, the yaw rate is the mean of the last two scans' (A2);
+//      prediction_smoothing and no gyro, the yaw rate is the mean of the last two scans' carried
+//      to the middle of the interval by their yaw acceleration,
+//        (A2) w = (w_{k-1} + w_{k-2}) / 2 + alpha ((t_k - t_{k-2}) / 2 - 3 T / 8),
+//             alpha = S((w_{k-1} - w_{k-3}) / (t_{k-1} - t_{k-3})),  S(x) = sign(x) max(|x| - n, 0)
+//      (n = yaw_acceleration_noise: a smaller two-scan difference is the scans' noise; alpha = 0
+//      until three scans follow a failed frame or a gap);
 //      (R1) (free) the start moved by pair_prediction_weight of the way (rotation without gyro:
 //      pair_prediction_rotation_weight) towards the pose the pair alignment of this scan with
 //      the previous one gives (scan_pair_alignment.hpp, kRelativePose);
@@ -44,8 +49,11 @@
 //      its own speed below stationary_speed, turning slower than zero_velocity_max_yaw_rate)
 //      does not move the pose (zero-velocity update, free);
 //   7. report T_first_k = T_map_first^-1 T_map_k T(x_k; t_k -> t'_k), T_prev_curr, x_k; without
-//      gyro the yaw rate of T(x_k; t_k -> t'_k) is the mean of the last two scans', (A3), as the
-//      prediction's (A2): a mid-scan report time otherwise carries one scan's yaw-rate noise.
+//      gyro the yaw rate of T(x_k; t_k -> t'_k) is the mean of the last two scans' carried to the
+//      middle of [t_k, t'_k] as in (A2),
+//        (A3) w = (w_k + w_{k-1}) / 2 + alpha ((t'_k - t_k) / 2 - 3 T / 8 + (t_k - t_{k-1}) / 2),
+//             alpha = S((w_k - w_{k-2}) / (t_k - t_{k-2})):
+//      a mid-scan report time otherwise carries one scan's yaw-rate noise.
 //
 // The map is kept in the frame of the first scan start ("map"), which is the reference's moving
 // the old map by the predicted motion without re-interpolating it (smoothed_scan.hpp). Inserting
@@ -190,6 +198,12 @@ struct DirectRadarOdometryOptions {
   /// the velocity too would add a lag that destabilises slower modes; it is not done.) false:
   /// the previous scan's yaw rate (reference).
   bool prediction_smoothing = true;
+  /// [rad/s^2] (A2)/(A3): the two-scan mean lags a changing yaw rate by a scan, 2 deg per scan
+  /// in a slalom at 1 rad/s^2, so it is carried forward by the yaw acceleration of the last
+  /// three scans, less this much (soft threshold): at constant rates that difference is noise,
+  /// 0.03-0.05 rad/s^2 RMS on the simulated RAS6 drives, and would cost up to 0.05 deg per
+  /// scan. 0: always carried; a large value: the plain mean.
+  double yaw_acceleration_noise = 0.05;
   double max_acceleration_mps2 = 10.0;  ///< [m/s^2] speed change that triggers the degraded mode
   double degraded_power = 6.0;     ///< exponent of (C4)
   int min_pixels = 200;            ///< fewer non-zero pixels (inside the map): kNoReturns
@@ -345,10 +359,11 @@ class DirectRadarOdometry {
     ensure(options.max_acceleration_mps2 > 0 && options.max_time_gap_factor > 1 &&
                options.min_init_speed_mps >= 0 && options.min_pixels >= 0 &&
                options.doppler_weight >= 0 && options.doppler_hessian_step_mps > 0 &&
-               options.degraded_power >= 0,
+               options.degraded_power >= 0 && options.yaw_acceleration_noise >= 0,
            ErrorCode::kInvalidArgument,
            "odometry options: max_acceleration > 0, max_time_gap_factor > 1, min_init_speed >= 0, "
-           "min_pixels >= 0, doppler_weight >= 0, doppler_hessian_step > 0, degraded_power >= 0");
+           "min_pixels >= 0, doppler_weight >= 0, doppler_hessian_step > 0, degraded_power >= 0, "
+           "yaw_acceleration_noise >= 0");
     options_.gradient_ascent.validate();
     options_.newton.validate();
     ensure(options.search_max_speed_mps > 0 && options.search_max_lateral_mps >= 0 &&
@@ -686,8 +701,16 @@ class DirectRadarOdometry {
     // exp((tau / T) log T(x_k; t_k -> t_k + T)), not the chord's direction for part of it (at
     // 22 m/s and 0.4 rad/s those differ by 7 cm at mid-scan).
     double w_report = frame.yaw_rate;
-    if (options_.prediction_smoothing && !use_gyro_model && !history_.empty() && !frame.failed())
-      w_report = 0.5 * (w_report + history_.back().yaw_rate);
+    if (options_.prediction_smoothing && !use_gyro_model && !history_.empty() && !frame.failed()) {
+      const std::size_t n = history_.size();
+      w_report = 0.5 * (w_report + history_[n - 1].yaw_rate);
+      if (n >= 2) {  // (A3)
+        const double lead = 0.5e-6 * static_cast<double>(frame.time_us - frame.start_us) -
+                            0.375e-6 * static_cast<double>(scan.time_us.back() - frame.start_us) +
+                            0.5e-6 * static_cast<double>(frame.start_us - history_[n - 1].start_us);
+        w_report += lead * yaw_acceleration(frame.yaw_rate, frame.start_us, history_[n - 2]);
+      }
+    }
     SE2<double> T_start_report;
     if (!frame.stationary) {
       if (use_gyro_model) {
@@ -749,6 +772,11 @@ class DirectRadarOdometry {
   }
 
  private:
+  struct HistoryEntry {
+    std::int64_t start_us;
+    Eigen::Vector2d velocity;
+    double yaw_rate;
+  };
   struct Previous {
     std::int64_t start_us = 0;
     Eigen::Vector2d velocity = Eigen::Vector2d::Zero();
@@ -1086,8 +1114,15 @@ class DirectRadarOdometry {
     // [s] from the time the state stands for (3/8 into its scan) to the middle of the interval.
     double lead = 0.5e-6 * static_cast<double>(start_us - previous_.start_us) -
                   0.375e-6 * static_cast<double>(previous_.scan_duration_us);
-    if (options_.prediction_smoothing && n >= 2)  // (A2)
+    if (options_.prediction_smoothing && n >= 2) {  // (A2)
       p.yaw_rate = 0.5 * (history_[n - 2].yaw_rate + history_[n - 1].yaw_rate);
+      // the mean stands half an interval before the last state
+      const double mean_lead = lead + 0.5e-6 * static_cast<double>(history_[n - 1].start_us -
+                                                                   history_[n - 2].start_us);
+      if (n >= 3)
+        p.yaw_rate += mean_lead * yaw_acceleration(history_[n - 1].yaw_rate,
+                                                   history_[n - 1].start_us, history_[n - 3]);
+    }
     if (options_.acceleration_compensation && n >= 3) {  // (A1)
       const double dt = 1e-6 * static_cast<double>(history_.back().start_us - history_.front().start_us);
       if (dt > 0) {
@@ -1098,6 +1133,15 @@ class DirectRadarOdometry {
       }
     }
     return p;
+  }
+
+  // alpha of (A2)/(A3): the yaw acceleration from an older state to (w, start_us), less the
+  // scans' noise.
+  double yaw_acceleration(double w, std::int64_t start_us, const HistoryEntry& older) const {
+    const double dt = 1e-6 * static_cast<double>(start_us - older.start_us);
+    if (!(dt > 0)) return 0.0;
+    const double a = (w - older.yaw_rate) / dt;
+    return std::copysign(std::max(std::abs(a) - options_.yaw_acceleration_noise, 0.0), a);
   }
 
   // T(x; t_a -> t_b): (G4) with the gyro signal, (G5) without.
@@ -1172,12 +1216,7 @@ class DirectRadarOdometry {
   CorrelationObjective<Scalar> objective_;
   Previous previous_;
   std::vector<Eigen::Vector2d> recent_velocity_;  // step 6
-  struct HistoryEntry {
-    std::int64_t start_us;
-    Eigen::Vector2d velocity;
-    double yaw_rate;
-  };
-  std::vector<HistoryEntry> history_;  // the last three solved scans, for (A1)
+  std::vector<HistoryEntry> history_;  // the last three solved scans, for (A1)-(A3)
   StoredScan stored_;                  // (R0)
   Keyframe keyframe_;                  // (B5)
   bool first_motion_known_ = false;    // the first scan's velocity was measured, with gyro

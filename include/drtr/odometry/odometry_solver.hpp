@@ -17,7 +17,8 @@
 // Newton solver (free choice; test_dro.cpp shows it reaches the reference's optimum): with the
 // smooth model's gradient g and Hessian H at x (H negative definite near a maximum),
 //   (N1) (-H + mu D) delta = g,  D = diag(|H_ii|) (Levenberg-Marquardt damping, mu = 0 first),
-//   (N2) accept x + delta when J increases, else mu <- max(4 mu, 1e-3) and retry (at most
+//   (N2) accept x + delta when J increases, else mu <- max(4 mu, 1e-3), the next trial at most
+//        half as long as the rejected one (in units of max_step), and retry (at most
 //        max_backtracks rejections; then stop: no ascent left at this scale), except that once
 //        a step was accepted, a rejected one whose predicted gain is below noise_tolerance |J|
 //        is J's float noise and ends the solve at once; a (-H + mu D) that is not positive
@@ -99,7 +100,10 @@ struct NewtonOptions {
   double noise_tolerance = 1e-6;
   /// Largest change of each state component in one step ([m/s, m/s, rad/s]); a longer step is
   /// shortened (direction kept) so that a direction the objective hardly constrains (the yaw
-  /// rate of a radar standing still) cannot jump far on a flat objective.
+  /// rate of a radar standing still) cannot jump far on a flat objective. A rejected trial
+  /// halves the limit for the next one (N2): damping alone leaves a clipped component at its
+  /// limit, and the retries would repeat the same overshoot (measured: a yaw rate changing by
+  /// 0.2 rad/s between scans kept the previous scan's state on 5 of 59 frames of a slalom).
   Eigen::Vector3d max_step = Eigen::Vector3d(1.0, 1.0, 0.2);
 
   void validate() const {
@@ -212,6 +216,7 @@ SolverSummary solve_newton(Problem& problem, const Eigen::Vector3d& x0,
     Eigen::Vector3d D = negH.diagonal().cwiseAbs();
     D = D.cwiseMax(1e-9 * std::max(D.maxCoeff(), 1e-12));
     double mu = 0;
+    double limit = 1.0;  // the next trial's largest |delta_i| / max_step_i (N2)
     bool accepted = false;
     // Damping that only makes A positive definite is free; rejected trials count.
     for (int rejected = 0, indefinite = 0; rejected <= options.max_backtracks && indefinite < 40;) {
@@ -230,7 +235,7 @@ SolverSummary solve_newton(Problem& problem, const Eigen::Vector3d& x0,
         break;
       }
       const double excess = delta.cwiseAbs().cwiseQuotient(options.max_step).maxCoeff();
-      if (excess > 1) delta /= excess;
+      if (excess > limit) delta *= limit / excess;
       // (N3) before spending an evaluation: the model's predicted gain g^T delta - delta^T A
       // delta / 2 (at most g^T delta / 2 undamped) is below the tolerance, or the step is.
       const double predicted = g.dot(delta) - 0.5 * delta.dot(A * delta);
@@ -253,6 +258,7 @@ SolverSummary solve_newton(Problem& problem, const Eigen::Vector3d& x0,
         // is that noise (more damping would only shorten the same step): converged.
         if (improved && predicted <= options.noise_tolerance * std::abs(model.value)) break;
         mu = std::max(4 * mu, 1e-3);
+        limit = 0.5 * std::min(limit, excess);
         ++rejected;
         continue;
       }
