@@ -413,17 +413,12 @@ TEST(CliOdometry, WritesTheOdometryFileAndAReportWithDrift) {
   EXPECT_EQ(nlohmann::json::parse(no_gyro.out)["gyro"]["samples"], 0);
 
   // SIGINT after the first frame: the frames processed are written, the report says partial, the
-  // exit code is 130 (sent once the progress line of frame 1 is out, so never before the handler).
+  // exit code is 130.
   {
-    const std::string part = dir.file("part.txt"), out = dir.file("part.json"), err = dir.file("part.err");
-    const std::string script = dir.file("interrupt.sh");
-    std::ofstream(script) << "'" << DRTR_PROGRAM << "' odometry '" << seq << "' --out '" << part << "' >'" << out
-                          << "' 2>'" << err << "' &\npid=$!\nuntil grep -q '(1/' '" << err
-                          << "' 2>/dev/null; do sleep 0.02; done\nkill -INT $pid\nwait $pid\n";
-    const int status = std::system(("sh '" + script + "'").c_str());
-    ASSERT_TRUE(WIFEXITED(status));
-    EXPECT_EQ(WEXITSTATUS(status), 130) << test::slurp(err);
-    const auto p = nlohmann::json::parse(test::slurp(out));
+    const std::string part = dir.file("part.txt");
+    const auto interrupted = test::run_drtr_interrupted("odometry " + test::quote(seq) + " --out " + test::quote(part));
+    EXPECT_EQ(interrupted.exit_code, 130) << interrupted.err;
+    const auto p = nlohmann::json::parse(interrupted.out);
     EXPECT_EQ(p["partial"], true);
     EXPECT_GE(p["frames"].get<int>(), 1);
     EXPECT_LT(p["frames"].get<int>(), 32);

@@ -253,6 +253,20 @@ TEST(CliTeach, WritesAMapThatLoadsWithItsSummaryAndFigure) {
   ASSERT_GT(png.size(), 8u);
   EXPECT_EQ(png[1], 'P');
 
+  // SIGINT after the first scan: the map of what was taught is saved, marked partial; exit 130.
+  {
+    const std::string part = dir.file("partial_map");
+    const auto p = test::run_drtr_interrupted("teach " + test::quote(seq) + " --map " + test::quote(part) + " --no-figure");
+    EXPECT_EQ(p.exit_code, 130) << p.err;
+    const auto pj = nlohmann::json::parse(p.out);
+    EXPECT_EQ(pj["partial"], true);
+    EXPECT_GE(pj["frames"].get<int>(), 1);
+    EXPECT_LT(pj["frames"].get<int>(), 36);
+    const TopometricMap pm = load_map(part);
+    EXPECT_EQ(pm.attributes().at("partial"), "true");
+    EXPECT_EQ(pj["submaps"], pm.size());
+  }
+
   // The distance policy with its own spacing, 1 m voxels, replacing the map.
   const auto d = test::run_drtr("teach " + test::quote(seq) + " --map " + test::quote(map_dir) +
                                 " --policy distance --spacing 4 --angle 45 --voxel 1 --no-figure");
@@ -687,6 +701,19 @@ TEST(CliRepeat, WritesTheLocalizationFileAndAReportWithErrors) {
   EXPECT_LT(j["errors"]["rms_yaw_deg"].get<double>(), 0.2);
   EXPECT_TRUE(j["timing"]["localize"]["mean_ms"].is_number());
   EXPECT_TRUE(std::filesystem::exists(dir.file("loc.png")));
+
+  // SIGINT after the first scan: what was localized is written, the report says partial; exit 130.
+  {
+    const std::string part = dir.file("partial_loc.txt");
+    const auto p = test::run_drtr_interrupted("repeat " + test::quote(repeat_seq) + " --map " + test::quote(map) +
+                                              " --out " + test::quote(part) + " --no-figure");
+    EXPECT_EQ(p.exit_code, 130) << p.err;
+    const auto pj = nlohmann::json::parse(p.out);
+    EXPECT_EQ(pj["partial"], true);
+    EXPECT_GE(pj["frames"].get<int>(), 1);
+    EXPECT_LT(pj["frames"].get<int>(), 36);
+    EXPECT_EQ(read_localization_file(part).size(), pj["frames"].get<std::size_t>() - pj["off_path"].get<std::size_t>());
+  }
 
   // A map of another sensor, a corrupted map, no map: exit 1 naming the problem, no file written.
   auto edit = [&](const std::string& name, const std::function<void(const std::string&)>& f) {

@@ -41,4 +41,20 @@ inline ProgramResult run_drtr(const std::string& args) {
 
 inline std::string quote(const std::string& s) { return "'" + s + "'"; }
 
+/// Runs `drtr <args>` and sends it SIGINT once its progress line of the first scan, "(1/", is on
+/// stderr (so never before its handler is installed); returns what it did.
+inline ProgramResult run_drtr_interrupted(const std::string& args) {
+  ScratchDir dir("run_interrupted");
+  const std::string out = dir.file("stdout"), err = dir.file("stderr"), script = dir.file("interrupt.sh");
+  std::ofstream(script) << "'" << DRTR_PROGRAM << "' " << args << " >'" << out << "' 2>'" << err
+                        << "' </dev/null &\npid=$!\nuntil grep -q '(1/' '" << err
+                        << "' 2>/dev/null; do sleep 0.02; done\nkill -INT $pid\nwait $pid\n";
+  const int status = std::system(("sh '" + script + "'").c_str());
+  ProgramResult result;
+  result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  result.out = slurp(out);
+  result.err = slurp(err);
+  return result;
+}
+
 }  // namespace drtr::test
