@@ -25,18 +25,22 @@ inline std::string slurp(const std::string& path) {
   return ss.str();
 }
 
-/// Runs `drtr <args>` (args already shell-quoted) and returns what it did.
-inline ProgramResult run_drtr(const std::string& args) {
-  ScratchDir dir("run");
-  const std::string out = dir.file("stdout"), err = dir.file("stderr");
-  const std::string command =
-      std::string("'") + DRTR_PROGRAM + "' " + args + " >'" + out + "' 2>'" + err + "' </dev/null";
+/// What a shell command that ran drtr into `out` and `err` did (a signal's death as 128 + signal).
+inline ProgramResult result_of(const std::string& command, const std::string& out, const std::string& err) {
   const int status = std::system(command.c_str());
   ProgramResult result;
   result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
   result.out = slurp(out);
   result.err = slurp(err);
   return result;
+}
+
+/// Runs `drtr <args>` (args already shell-quoted) and returns what it did.
+inline ProgramResult run_drtr(const std::string& args) {
+  ScratchDir dir("run");
+  const std::string out = dir.file("stdout"), err = dir.file("stderr");
+  return result_of(std::string("'") + DRTR_PROGRAM + "' " + args + " >'" + out + "' 2>'" + err + "' </dev/null",
+                   out, err);
 }
 
 inline std::string quote(const std::string& s) { return "'" + s + "'"; }
@@ -49,12 +53,7 @@ inline ProgramResult run_drtr_interrupted(const std::string& args) {
   std::ofstream(script) << "'" << DRTR_PROGRAM << "' " << args << " >'" << out << "' 2>'" << err
                         << "' </dev/null &\npid=$!\nuntil grep -q '(1/' '" << err
                         << "' 2>/dev/null; do sleep 0.02; done\nkill -INT $pid\nwait $pid\n";
-  const int status = std::system(("sh '" + script + "'").c_str());
-  ProgramResult result;
-  result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-  result.out = slurp(out);
-  result.err = slurp(err);
-  return result;
+  return result_of("sh '" + script + "'", out, err);
 }
 
 }  // namespace drtr::test

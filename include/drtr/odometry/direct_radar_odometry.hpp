@@ -1116,12 +1116,13 @@ class DirectRadarOdometry {
                   0.375e-6 * static_cast<double>(previous_.scan_duration_us);
     if (options_.prediction_smoothing && n >= 2) {  // (A2)
       p.yaw_rate = 0.5 * (history_[n - 2].yaw_rate + history_[n - 1].yaw_rate);
-      // the mean stands half an interval before the last state
-      const double mean_lead = lead + 0.5e-6 * static_cast<double>(history_[n - 1].start_us -
-                                                                   history_[n - 2].start_us);
-      if (n >= 3)
+      if (n >= 3) {
+        // the mean stands half an interval before the last state
+        const double mean_lead = lead + 0.5e-6 * static_cast<double>(history_[n - 1].start_us -
+                                                                     history_[n - 2].start_us);
         p.yaw_rate += mean_lead * yaw_acceleration(history_[n - 1].yaw_rate,
                                                    history_[n - 1].start_us, history_[n - 3]);
+      }
     }
     if (options_.acceleration_compensation && n >= 3) {  // (A1)
       const double dt = 1e-6 * static_cast<double>(history_.back().start_us - history_.front().start_us);
