@@ -15,6 +15,10 @@
 #include "drtr/core/sensor_traits.hpp"
 #include "drtr/io/polar_png.hpp"
 #include "drtr/odometry/doppler_term.hpp"
+#include "drtr/odometry/gyro_preintegration.hpp"
+#include "drtr/odometry/odometry_problem.hpp"
+#include "drtr/odometry/smoothed_scan.hpp"
+#include "drtr/odometry/undistortion.hpp"
 #include "drtr/odometry/preprocessing.hpp"
 #include "drtr/sim/motion_state.hpp"
 #include "drtr/sim/radar_model.hpp"
@@ -159,6 +163,47 @@ TEST(DopplerTerm, DerivativesMatchFiniteDifferencesFloat) {
 
 // The GP weights (D2): symmetric in the row and bin offsets, the slope weights antisymmetric in
 // the bin offset, and with noise 0.6 the interpolation shrinks toward the prior mean 0.
+// (O2)/(O3): J_D through each motion model, as the solve sees it (OdometryProblem without a map):
+// its gradient in x against finite differences; the radial velocity is d_n^T v with the gyro and
+// the constant twist (so dJ_D/dw = 0), e_n^T v with the chord.
+TEST(OdometryProblem, DopplerGradientThroughEachMotionModel) {
+  const ScanImagef& raw = forward_scan();
+  const DopplerTerm<double>& term = forward_term<double>();
+  ASSERT_TRUE(term.available()) << term.reason();
+  const auto az = azimuth_constants<double>(raw);
+  std::vector<GyroSample> gyro;
+  for (std::int64_t t = raw.time_us.front() - 5000; t < raw.time_us.back() + 5000; t += 5000)
+    gyro.push_back(GyroSample{t, 0.3});
+  const CorrelationObjective<double> no_direct;
+  for (const MotionModel model : {MotionModel::kWithoutGyro, MotionModel::kConstantTwist, MotionModel::kWithGyro}) {
+    SCOPED_TRACE(static_cast<int>(model));
+    Undistortion<double> h = model == MotionModel::kWithGyro
+                                 ? Undistortion<double>(az, preintegrate_gyro<double>(gyro, 0.0, raw.time_us))
+                                 : Undistortion<double>(az, model);
+    OdometryProblem<double, SmoothedScan<double>> problem(h, no_direct, nullptr, SE2d(), &term, 1.0);
+    ASSERT_TRUE(problem.has_doppler_term());
+    EXPECT_EQ(problem.dimension(), model == MotionModel::kWithGyro ? 2 : 3);
+    const Eigen::Vector3d x(10.37, -0.61, 0.3);  // off the optimum
+    const ObjectiveDerivatives d = problem.gradient(x);
+    EXPECT_NEAR(d.value, problem.value(x), 1e-9 * std::abs(d.value));
+    ASSERT_GT(d.gradient.head<2>().norm(), 1e-3);
+    const double step = 1e-4;
+    for (int i = 0; i < problem.dimension(); ++i) {
+      Eigen::Vector3d a = x, b = x;
+      a[i] += step;
+      b[i] -= step;
+      const double fd = (problem.value(a) - problem.value(b)) / (2 * step);
+      EXPECT_NEAR(d.gradient[i], fd, 1e-3 * std::max(std::abs(fd), 1e-2 * d.gradient.norm()))
+          << "component " << i;
+    }
+    if (model == MotionModel::kWithoutGyro) {
+      EXPECT_NE(d.gradient[2], 0.0);
+    } else if (model == MotionModel::kConstantTwist) {
+      EXPECT_EQ(d.gradient[2], 0.0);
+    }
+  }
+}
+
 TEST(DopplerTerm, GaussianProcessWeightsAreSymmetric) {
   const DopplerTerm<double>& term = forward_term<double>();
   const auto w = term.full_window_weights();

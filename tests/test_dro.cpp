@@ -179,12 +179,14 @@ TYPED_TEST(CorrelationObjectiveTest, GradientMatchesFiniteDifferences) {
   const auto pre = random_pixels<Scalar>(400, 7);
   const drtr::SE2<Scalar> T(Scalar(0.3), Eigen::Matrix<Scalar, 2, 1>(Scalar(2), Scalar(-1)));
   drtr::DopplerOptions dop;
-  for (const bool gyro : {false, true}) {
-    SCOPED_TRACE(gyro ? "with gyro" : "without gyro");
+  for (const drtr::MotionModel model : {drtr::MotionModel::kWithoutGyro, drtr::MotionModel::kConstantTwist,
+                                        drtr::MotionModel::kWithGyro}) {
+    const bool gyro = model == drtr::MotionModel::kWithGyro;
+    SCOPED_TRACE(static_cast<int>(model));
     auto az = drtr::azimuth_constants<Scalar>(scan, dop);
     drtr::Undistortion<Scalar> h_true =
         gyro ? drtr::Undistortion<Scalar>(az, drtr::preintegrate_gyro<Scalar>(constant_gyro(0.4), 0.0, scan.time_us))
-             : drtr::Undistortion<Scalar>(az);
+             : drtr::Undistortion<Scalar>(az, model);
     h_true.set_state(Eigen::Matrix<Scalar, 2, 1>(Scalar(8), Scalar(0.5)), Scalar(0.4));
     const BlobMap<Scalar> map = map_at_truth(pre, h_true, T);
     const drtr::CorrelationObjective<Scalar> objective(pre, kRangeResolution, kRangeOffset);
@@ -211,13 +213,14 @@ TYPED_TEST(CorrelationObjectiveTest, GradientMatchesFiniteDifferences) {
 }
 
 // (C3): the Newton Hessian is the derivative of the smooth model's gradient, exactly in v (h is
-// affine in v) and up to the neglected curvature of h in w (a few percent here).
-TEST(CorrelationObjective, SmoothHessianMatchesFiniteDifferencesOfItsGradient) {
+// affine in v) and up to the neglected curvature of h in w (a few percent here); for the chord and
+// the constant twist.
+void check_smooth_hessian(drtr::MotionModel model) {
   const drtr::ScanImaged scan = toy_scan();
   const auto pre = random_pixels<double>(400, 11);
   const drtr::SE2<double> T(0.1, Eigen::Vector2d(-3, 1));
   auto az = drtr::azimuth_constants<double>(scan, {});
-  drtr::Undistortion<double> h(az);
+  drtr::Undistortion<double> h(az, model);
   h.set_state(Eigen::Vector2d(5, -0.4), 0.2);
   const BlobMap<double> map = map_at_truth(pre, h, T);
   const drtr::CorrelationObjective<double> objective(pre, kRangeResolution, kRangeOffset);
@@ -241,6 +244,13 @@ TEST(CorrelationObjective, SmoothHessianMatchesFiniteDifferencesOfItsGradient) {
       << d.hessian << "\n\n" << fd;
   EXPECT_LT((d.hessian - fd).cwiseAbs().maxCoeff(), 0.05 * scale) << d.hessian << "\n\n" << fd;
   EXPECT_NEAR(d.hessian(0, 2), d.hessian(2, 0), 1e-12 * scale);
+}
+
+TEST(CorrelationObjective, SmoothHessianMatchesFiniteDifferencesOfItsGradient) {
+  for (const drtr::MotionModel model : {drtr::MotionModel::kWithoutGyro, drtr::MotionModel::kConstantTwist}) {
+    SCOPED_TRACE(static_cast<int>(model));
+    check_smooth_hessian(model);
+  }
 }
 
 // (C4): the robust weights of the degraded mode, pixel by pixel.

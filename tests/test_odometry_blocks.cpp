@@ -215,6 +215,20 @@ TEST(GyroPreintegration, ConstantRateMatchesClosedForm) {
   EXPECT_TRUE(near(rel_scan.T_a_b.translation(), pre.A.back() * v, 1e-7));
 }
 
+// Central differences [J_v | J_w] of a yaw-rate motion model pose(v, w) in the right-perturbation
+// convention.
+template <typename PoseOf>
+Eigen::Matrix<double, 3, 3> pose_finite_differences(const PoseOf& pose, const Eigen::Vector2d& v, double w,
+                                                    double h) {
+  Eigen::Matrix<double, 3, 3> fd;
+  for (int i = 0; i < 3; ++i) {
+    Eigen::Vector3d d = Eigen::Vector3d::Zero();
+    d[i] = h;
+    fd.col(i) = pose(v + d.head<2>(), w + d[2]).minus(pose(v - d.head<2>(), w - d[2])) / (2 * h);
+  }
+  return fd;
+}
+
 TEST(GyroPreintegration, RelativePoseJacobians) {
   const auto samples =
       sample_signal([](double t) { return 0.4 - 2.0 * t; }, kT0, kT0 + 300000, 5000);
@@ -226,31 +240,49 @@ TEST(GyroPreintegration, RelativePoseJacobians) {
   Eigen::Matrix<double, 3, 2> J_v_without;
   Eigen::Vector3d J_w_without;
   drtr::relative_pose_without_gyro<double>(v, w, kT0, kT0 + 250000, &J_v_without, &J_w_without);
-  Eigen::Matrix<double, 3, 2> fd, fd_without;
-  for (int i = 0; i < 2; ++i) {
-    Eigen::Vector2d d = Eigen::Vector2d::Zero();
-    d[i] = h;
-    const auto plus =
-        drtr::relative_pose_with_gyro<double>(signal, kT0 + 1000, kT0 + 251000, v + d);
-    const auto minus =
-        drtr::relative_pose_with_gyro<double>(signal, kT0 + 1000, kT0 + 251000, v - d);
-    fd.col(i) = plus.minus(minus) / (2 * h);
-    fd_without.col(i) =
-        drtr::relative_pose_without_gyro<double>(v + d, w, kT0, kT0 + 250000)
-            .minus(drtr::relative_pose_without_gyro<double>(v - d, w, kT0, kT0 + 250000)) /
-        (2 * h);
-  }
-  const Eigen::Vector3d fd_w =
-      drtr::relative_pose_without_gyro<double>(v, w + h, kT0, kT0 + 250000)
-          .minus(drtr::relative_pose_without_gyro<double>(v, w - h, kT0, kT0 + 250000)) /
-      (2 * h);
-  EXPECT_TRUE(near(J_v, fd, 1e-8));
-  EXPECT_TRUE(near(J_v_without, fd_without, 1e-8));
-  EXPECT_TRUE(near(J_w_without, fd_w, 1e-8));
+  const auto with_gyro = [&](const Eigen::Vector2d& vv, double) {
+    return drtr::relative_pose_with_gyro<double>(signal, kT0 + 1000, kT0 + 251000, vv);
+  };
+  const auto without_gyro = [](const Eigen::Vector2d& vv, double ww) {
+    return drtr::relative_pose_without_gyro<double>(vv, ww, kT0, kT0 + 250000);
+  };
+  const Eigen::Matrix<double, 3, 3> fd_without = pose_finite_differences(without_gyro, v, w, h);
+  EXPECT_TRUE(near(J_v, pose_finite_differences(with_gyro, v, w, h).leftCols<2>().eval(), 1e-8));
+  EXPECT_TRUE(near(J_v_without, fd_without.leftCols<2>().eval(), 1e-8));
+  EXPECT_TRUE(near(J_w_without, fd_without.col(2).eval(), 1e-8));
   // (G5) itself: rotation w dt, translation v dt in the start frame.
   const drtr::SE2d T = drtr::relative_pose_without_gyro<double>(v, w, kT0, kT0 + 250000);
   EXPECT_NEAR(T.angle(), w * 0.25, 1e-15);
   EXPECT_TRUE(near(T.translation(), v * 0.25, 1e-15));
+}
+
+// (G6): the arc of a body velocity constant in the rotating frame. Its Jacobians against finite
+// differences, and the motion itself against (G4) with a gyro that reads the same constant rate
+// (the integral of R(w t) v over the scan, here by the preintegration's quadrature).
+TEST(GyroPreintegration, ConstantTwistIsTheConstantRateGyroMotion) {
+  const Eigen::Vector2d v(21.0, 1.1);
+  const double w = 0.4, h = 1e-6;
+  Eigen::Matrix<double, 3, 2> J_v;
+  Eigen::Vector3d J_w;
+  const drtr::SE2d T = drtr::relative_pose_constant_twist<double>(v, w, kT0, kT0 + 250000, &J_v, &J_w);
+  const Eigen::Matrix<double, 3, 3> fd = pose_finite_differences(
+      [](const Eigen::Vector2d& vv, double ww) {
+        return drtr::relative_pose_constant_twist<double>(vv, ww, kT0, kT0 + 250000);
+      },
+      v, w, h);
+  EXPECT_TRUE(near(J_v, fd.leftCols<2>().eval(), 1e-8));
+  EXPECT_TRUE(near(J_w, fd.col(2).eval(), 1e-8));
+  const auto samples = sample_signal([&](double) { return w; }, kT0 - 5000, kT0 + 300000, 5000);
+  const drtr::GyroSignal signal(samples, 0.0, kT0, kT0 + 250000);
+  const drtr::SE2d G = drtr::relative_pose_with_gyro<double>(signal, kT0, kT0 + 250000, v);
+  EXPECT_NEAR(T.angle(), G.angle(), 1e-12);
+  EXPECT_LT((T.translation() - G.translation()).norm(), 1e-9);
+  // The chord (G5) ends at the same angle but leaves the arc: 5.25 m of travel turning by 0.1 rad.
+  const drtr::SE2d C = drtr::relative_pose_without_gyro<double>(v, w, kT0, kT0 + 250000);
+  EXPECT_GT((C.translation() - T.translation()).norm(), 0.2);
+  // Backwards in time: the inverse.
+  const drtr::SE2d B = drtr::relative_pose_constant_twist<double>(v, w, kT0 + 250000, kT0);
+  EXPECT_LT((B * T).log().norm(), 1e-12);
 }
 
 TEST(GyroPreintegration, NonFiniteSamplesAreSkippedAndReported) {
@@ -619,6 +651,54 @@ TYPED_TEST(UndistortionTest, JacobiansAgainstFiniteDifferences) {
       }
     }
   }
+}
+
+// The constant twist (U6)/(U7): the fast rows against the literal arc (double, through se2.hpp's
+// exp), and dh/dv, dh/dw against finite differences of it, on up- and down-chirp rows early and
+// late in the scan, turning both ways, straight, and past the series' range (w tau up to 0.6).
+TYPED_TEST(UndistortionTest, ConstantTwistMatchesTheArcAndItsJacobians) {
+  using Scalar = TypeParam;
+  using Vector2 = Eigen::Matrix<Scalar, 2, 1>;
+  using Matrix2 = Eigen::Matrix<Scalar, 2, 2>;
+  const auto scan = make_test_scan<Scalar>();
+  drtr::Undistortion<Scalar> twist(scan.azimuths, drtr::MotionModel::kConstantTwist);
+  EXPECT_EQ(twist.model(), drtr::MotionModel::kConstantTwist);
+  const double tol = UndistortionTolerances<Scalar>::kFastVsLiteral * 10;
+  const double jac_tol = std::is_same_v<Scalar, float> ? 2e-3 : 1e-6;
+  const double hv = 1e-4, hw = 1e-6;
+  for (const Eigen::Vector2d& v : {Eigen::Vector2d(22.0, 1.1), Eigen::Vector2d(-3.0, 0.5)}) {
+    for (double w : {0.4, -1.9, 0.0, 2.4}) {
+      twist.set_state(v.cast<Scalar>(), static_cast<Scalar>(w));
+      for (int n : {1, 2, 137, 250, 398, 399}) {
+        const auto& a = scan.azimuths[static_cast<std::size_t>(n)];
+        const double alpha = 2 * kPi * n / 400, tau = static_cast<double>(a.tau);
+        const double c = static_cast<double>(a.doppler);
+        for (double r : {4.1, 69.9}) {
+          const auto lit = [&](const Eigen::Vector2d& vv, double ww) {
+            return drtr::undistort_point_constant_twist(vv, ww, tau, alpha, r, c);
+          };
+          Matrix2 J;
+          Vector2 J_w;
+          const Vector2 p = twist(n, static_cast<Scalar>(r), &J, &J_w);
+          ASSERT_LT((p.template cast<double>() - lit(v, w)).norm(), tol * std::max(1.0, r))
+              << "azimuth " << n << ", w " << w;
+          Eigen::Matrix2d fd;
+          for (int i = 0; i < 2; ++i) {
+            Eigen::Vector2d d = Eigen::Vector2d::Zero();
+            d[i] = hv;
+            fd.col(i) = (lit(v + d, w) - lit(v - d, w)) / (2 * hv);
+          }
+          const Eigen::Vector2d fd_w = (lit(v, w + hw) - lit(v, w - hw)) / (2 * hw);
+          ASSERT_TRUE(near(J.template cast<double>().eval(), fd, jac_tol)) << "dh/dv, azimuth " << n;
+          ASSERT_TRUE(near(J_w.template cast<double>().eval(), fd_w, jac_tol * std::max(1.0, r)))
+              << "dh/dw, azimuth " << n << ", r " << r << ", w " << w;
+        }
+        // The Doppler term's velocity is the body velocity itself.
+        EXPECT_TRUE(near(twist.row(n).velocity, v.cast<Scalar>().eval(), 1e-6));
+      }
+    }
+  }
+  EXPECT_THROW(drtr::Undistortion<Scalar>(scan.azimuths, drtr::MotionModel::kWithGyro), drtr::Error);
 }
 
 TYPED_TEST(UndistortionTest, DopplerSignConventions) {

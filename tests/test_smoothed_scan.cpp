@@ -232,6 +232,60 @@ TYPED_TEST(SmoothedScanTest, MovingStateWithDoppler) {
   }
 }
 
+// 2b. Alternating chirps at speed: adjacent rows measure the same wall 2 beta d^T v apart (2.2 m at
+// 22 m/s straight ahead). (S3)-(S4) read each row at its own measured range, so between two rows
+// the wall stays one return at its true range; one bin for both rows would show it twice, 1.1 m
+// either side, at half the value.
+TYPED_TEST(SmoothedScanTest, AlternatingChirpsAreNotSmearedBetweenRows) {
+  using Scalar = TypeParam;
+  using Vector2 = Eigen::Matrix<Scalar, 2, 1>;
+  drtr::SensorParameters sensor = drtr::sensor_parameters<drtr::RAS6>();
+  sensor.range_resolution = kRangeRes;
+  sensor.range_offset = kOffset;
+  sensor.bins = kBins;
+  sensor.azimuths = kRows;
+  ASSERT_TRUE(sensor.alternating_chirp);
+  auto image = drtr::ScanImage<Scalar>::zeros(sensor, kRows, kBins);
+  for (int n = 0; n < kRows; ++n) {
+    image.time_us[n] = 1632182400000000 + 625 * n;
+    image.up_chirp[n] = static_cast<std::uint8_t>(n % 2);
+  }
+  drtr::Undistortion<Scalar> h(drtr::azimuth_constants<Scalar>(image));
+  h.set_state(Vector2(Scalar(22), Scalar(0)), Scalar(0));
+  // A wall 20 m ahead over rows 4-12: each row's return at the bin of 20 m plus its shift.
+  auto scan = blank_scan<Scalar>();
+  std::vector<double> true_range(kRows, 0.0);
+  for (int n = 4; n <= 12; ++n) {
+    const auto& row = h.row(n);
+    const double shift = static_cast<double>(row.direction.dot(row.position - row.offset));
+    const int m = static_cast<int>(std::lround((20.0 + shift - kOffset) / kRangeRes - 0.5));
+    scan.image(n, m) = Scalar(1);
+    true_range[static_cast<std::size_t>(n)] = range_of(m) - shift;
+  }
+  ASSERT_GT(std::abs(true_range[4] - true_range[5]), 0.0);
+  drtr::SmoothedScan<Scalar> map(small_options<Scalar>());
+  map.insert(scan, h, drtr::SE2<Scalar>(), kRangeRes, kOffset);
+  for (int n = 4; n < 12; ++n) {
+    // The profile along the ray half-way between rows n and n + 1.
+    const auto& a = h.row(n);
+    const auto& b = h.row(n + 1);
+    const Eigen::Vector2d e = (0.5 * (a.direction + b.direction)).template cast<double>().normalized();
+    const Eigen::Vector2d p = (0.5 * (a.position + b.position)).template cast<double>();
+    double mass = 0, first = 0, second = 0;
+    for (double r = 16.0; r <= 24.0; r += 0.02) {
+      const double value = static_cast<double>(map.map_value((p + r * e).cast<Scalar>()));
+      mass += value;
+      first += value * r;
+      second += value * r * r;
+    }
+    ASSERT_GT(mass, 0.0) << "row " << n;
+    const double mean = first / mass, spread = std::sqrt(std::max(second / mass - mean * mean, 0.0));
+    const double expected = 0.5 * (true_range[static_cast<std::size_t>(n)] + true_range[static_cast<std::size_t>(n + 1)]);
+    EXPECT_NEAR(mean, expected, 0.15) << "row " << n;
+    EXPECT_LT(spread, 0.3) << "row " << n << ": the wall is smeared along the beam";
+  }
+}
+
 // 3. (S1): A then B gives (1 - b) A + b B; untouched pixels decay by (1 - b) per insert; the lazy
 // scale and its renormalisation (crossed once within 120 inserts) are invisible.
 TYPED_TEST(SmoothedScanTest, EmaArithmetic) {

@@ -607,7 +607,7 @@ TEST(RepeatLocalizer, LocalizesARepeatSurvivesFailedFramesAndFlagsLeavingThePath
         const SE2d start = truth * SE2d::from_xytheta(std::cos(a), std::sin(a), (d % 2 ? 3.0 : -3.0) * M_PI / 180);
         LocalizerSummary summary;
         const SE2d T = drl.localize(M, start, summary);
-        EXPECT_TRUE(summary.converged()) << d << ": " << to_string(summary.status);
+        EXPECT_TRUE(summary.converged()) << d << ": " << to_string(summary.status) << " after " << summary.iterations;
         const SE2d e = truth.inverse() * T, to_optimum = optimum.inverse() * T;
         EXPECT_LT(to_optimum.translation().norm(), 0.02) << d;  // the minimum reached from the truth
         EXPECT_LT(e.translation().norm(), 0.04) << d;

@@ -361,6 +361,7 @@ void for_each_field(V& v, DirectRadarOdometryOptions& o) {
   v.field("acceleration_compensation", o.acceleration_compensation);
   v.field("prediction_smoothing", o.prediction_smoothing);
   v.field("yaw_acceleration_noise", o.yaw_acceleration_noise, non_negative());
+  v.field("constant_twist", o.constant_twist);
   v.field("max_acceleration_mps2", o.max_acceleration_mps2, positive());
   v.field("degraded_power", o.degraded_power, non_negative());
   v.field("min_pixels", o.min_pixels, non_negative());
@@ -388,7 +389,7 @@ void for_each_field(V& v, DirectRadarOdometryOptions& o) {
   v.field("recovery_tolerance_mps", o.recovery_tolerance_mps, positive());
   v.field("recovery_settling_frames", o.recovery_settling_frames, non_negative());
   v.field("pair_prediction", o.pair_prediction);
-  v.field("pair_prediction_weight", o.pair_prediction_weight, interval(0, 1));
+  v.field("pair_prediction_weight", o.pair_prediction_weight, at_most(1));  // < 0: the sensor's
   v.field("pair_prediction_rotation_weight", o.pair_prediction_rotation_weight, interval(0, 1));
   v.nested("pair_prediction_alignment", o.pair_prediction_alignment);
   v.nested("recovery_settling_alignment", o.recovery_settling_alignment);

@@ -9,10 +9,12 @@
 //         cycles there between two iterates 1-2 cm apart, across a kink of the bilinear
 //         interpolant, until the iteration limit.
 //   (GN2) stop when the step taken is below step_tolerance (1e-3, the norm of (m, m, rad)):
-//         converged; after max_iterations: not converged. 20 by default, the method's 15 plus
+//         converged; after max_iterations: not converged. 30 by default, the method's 15 plus
 //         room for the gating decided again (GN2b) and the damped steps (GN1b): with the 0.5 m
-//         voxels (voxel_submap.hpp) a solve from 1 m and 3 deg off takes up to 16 iterations
-//         (10-12 to approach, 3-4 after the new gating), and in the corridor world 3 of 1070
+//         voxels (voxel_submap.hpp) a solve from 1 m and 3 deg off takes up to 25 iterations
+//         (the teach-repeat test's basin check: up to 20 to approach in 1-2 cm steps while the
+//         images barely overlap, 3-4 after the new gating; up to 16 while the smoothed scans
+//         were smeared along the beams, smoothed_scan.hpp (S3)), and in the corridor world 3 of 1070
 //         repeat frames stopped 1-2 iterations short of 15 with 1 m voxels (none with 20, the
 //         same accuracy). Converged solves stop where they did: 2-3 iterations on a tracked
 //         repeat (bench_localization).
@@ -48,7 +50,7 @@ namespace drtr {
 
 struct DirectLocalizerOptions {
   LocalizationProblemOptions problem;  ///< sigma_m 0.1, k_r 0.0005, max range 70 m, centre sample
-  int max_iterations = 20;             ///< (GN2) the method: 15
+  int max_iterations = 30;             ///< (GN2) the method: 15
   double step_tolerance = 1e-3;        ///< (GN2) |delta| [m, m, rad]
   int min_voxels = 100;                ///< fewer gated-in voxels: kTooFewVoxels
   double min_information_ratio = 1e-3; ///< (GN4)

@@ -172,7 +172,7 @@ class CorrelationObjective {
   ObjectiveDerivatives evaluate(const Undistortion<Scalar>& h, const Map& map,
                                 const SE2<Scalar>& T_map_scan) const {
     check_rows(h);
-    const bool with_w = h.model() == MotionModel::kWithoutGyro;
+    const bool with_w = has_yaw_rate_state(h.model());
     const Matrix2 R = T_map_scan.rotation_matrix();
     const Matrix2 Rt = R.transpose();
     ObjectiveDerivatives out;

@@ -4,7 +4,9 @@
 //   per scan k (first azimuth time t_k, report time t'_k = the scan's PNG-name time):
 //   1. preprocess_scan                                        (P1)-(P4)   preprocessing.hpp
 //   2. predict the start pose from the previous motion state:
-//        T_map_k = T_map_{k-1} * T(x_{k-1}; t_{k-1} -> t_k)   (G4)/(G5)  gyro_preintegration.hpp
+//        T_map_k = T_map_{k-1} * T(x_{k-1}; t_{k-1} -> t_k)   (G4)/(G6)  gyro_preintegration.hpp
+//      (without gyro the constant twist (G6), or with constant_twist = false the reference's
+//      chord (G5); the scan's own undistortion likewise, undistortion.hpp (U6)/(U7) or (U4)/(U5))
 //      A constant-velocity fit over a scan whose velocity changes at a rate a is the velocity
 //      at about 3/8 of the scan (the displacement's lever arm is tau), so with
 //      acceleration_compensation the interval [t_{k-1}, t_k] is integrated with
@@ -204,6 +206,12 @@ struct DirectRadarOdometryOptions {
   /// 0.03-0.05 rad/s^2 RMS on the simulated RAS6 drives, and would cost up to 0.05 deg per
   /// scan. 0: always carried; a large value: the plain mean.
   double yaw_acceleration_noise = 0.05;
+  /// Free (not in the reference): without gyro, the velocity is a body velocity constant in the
+  /// rotating radar frame, so the radar moves on an arc over the scan, (U6)/(U7) and (G6), as it
+  /// does with gyro. false: the reference's chord, v constant in the scan-start frame (U4)/(U5),
+  /// (G5), which leaves a turning radar's arc by v w T^2 / 8 at mid-scan (7 cm at 22 m/s and
+  /// 0.4 rad/s on a RAS6).
+  bool constant_twist = true;
   double max_acceleration_mps2 = 10.0;  ///< [m/s^2] speed change that triggers the degraded mode
   double degraded_power = 6.0;     ///< exponent of (C4)
   int min_pixels = 200;            ///< fewer non-zero pixels (inside the map): kNoReturns
@@ -247,7 +255,11 @@ struct DirectRadarOdometryOptions {
   /// alternates around the truth; the pair measures the start directly. Not all the way: the
   /// map keeps what the chain of pairs alone would drift by. false: the reference.
   bool pair_prediction = true;
-  double pair_prediction_weight = 0.3;           ///< (R1) translation, in [0, 1]
+  /// (R1) translation, in [0, 1]; < 0: the sensor's, 0.3 with the Doppler term (alternating
+  /// chirps), 0.5 without: the direct term alone constrains the along-track velocity less, so
+  /// the alternation is stronger (RAS3 at 22 m/s, moving-start drives: 5.0 cm against 3.1 cm
+  /// worst per frame; the RAS6 routes drift less with 0.3: 0.173 % against 0.191 %, structured)
+  double pair_prediction_weight = -1.0;
   double pair_prediction_rotation_weight = 0.7;  ///< (R1) rotation without gyro, in [0, 1]
   ScanPairAlignmentOptions pair_prediction_alignment = [] {
     ScanPairAlignmentOptions o;  // from a close start: the sharp stage, fewer pixels and steps
@@ -330,7 +342,8 @@ struct OdometryFrame {
 
 /// The options with every "sensor default" replaced by the sensor's value, as the pipeline
 /// resolves them: a negative range bound by the sensor's min/max range (P1), a map resolution or
-/// radius <= 0 by 0.1 m / 150 m (0.05 m / 80 m on the RAS3: its shorter range and finer bins).
+/// radius <= 0 by 0.1 m / 150 m (0.05 m / 80 m on the RAS3: its shorter range and finer bins), a
+/// negative pair_prediction_weight by 0.3 with the Doppler term, 0.5 without.
 inline DirectRadarOdometryOptions resolve_sensor_defaults(DirectRadarOdometryOptions o,
                                                           const SensorParameters& sensor) {
   const bool ras3 = std::string(sensor.name) == RAS3::kName;
@@ -338,6 +351,8 @@ inline DirectRadarOdometryOptions resolve_sensor_defaults(DirectRadarOdometryOpt
   if (o.max_range_m < 0) o.max_range_m = sensor.max_range;
   if (!(o.map_resolution_m > 0)) o.map_resolution_m = ras3 ? 0.05 : 0.1;
   if (!(o.map_radius_m > 0)) o.map_radius_m = ras3 ? 80.0 : 150.0;
+  if (o.pair_prediction_weight < 0)
+    o.pair_prediction_weight = o.use_doppler && sensor.alternating_chirp ? 0.3 : 0.5;
   return o;
 }
 
@@ -355,7 +370,8 @@ class DirectRadarOdometry {
         search_(options.motion_search),
         aligner_(options.pair_alignment),
         corrector_(options.pair_prediction_alignment),
-        settler_(options.recovery_settling_alignment) {
+        settler_(options.recovery_settling_alignment),
+        pair_prediction_weight_(resolve_sensor_defaults(options, sensor).pair_prediction_weight) {
     ensure(options.max_acceleration_mps2 > 0 && options.max_time_gap_factor > 1 &&
                options.min_init_speed_mps >= 0 && options.min_pixels >= 0 &&
                options.doppler_weight >= 0 && options.doppler_hessian_step_mps > 0 &&
@@ -369,16 +385,16 @@ class DirectRadarOdometry {
     ensure(options.search_max_speed_mps > 0 && options.search_max_lateral_mps >= 0 &&
                options.search_max_yaw_rate >= 0 && options.search_max_gyro_bias >= 0 &&
                options.search_max_acceleration_mps2 >= 0 && options.search_max_yaw_acceleration >= 0 &&
-               options.recovery_tolerance_mps > 0 && options.pair_prediction_weight >= 0 &&
-               options.pair_prediction_weight <= 1 && options.pair_prediction_rotation_weight >= 0 &&
+               options.recovery_tolerance_mps > 0 && options.pair_prediction_weight <= 1 &&
+               options.pair_prediction_rotation_weight >= 0 &&
                options.pair_prediction_rotation_weight <= 1 && options.bias_check_min_interval_s > 0 &&
                options.bias_check_max_interval_s >= options.bias_check_min_interval_s &&
                options.bias_check_max_distance_m > 0 && options.bias_check_heading_target_rad > 0 &&
                options.bias_check_heading_sigma_rad > 0,
            ErrorCode::kInvalidArgument,
            "odometry options: search bounds >= 0 (max speed > 0), recovery tolerance > 0, pair "
-           "prediction weights in [0, 1], bias-check intervals 0 < min <= max, distance, target "
-           "and sigma > 0");
+           "prediction weights in [0, 1] (translation < 0: the sensor's), bias-check intervals "
+           "0 < min <= max, distance, target and sigma > 0");
     preprocess_options_.min_range_m = options.min_range_m;
     preprocess_options_.max_range_m = options.max_range_m;
     preprocess_options_.threshold_std = options.threshold_std;
@@ -524,7 +540,7 @@ class DirectRadarOdometry {
       const GyroPreintegration<Scalar> pre_gyro = preintegrate_gyro<Scalar>(*signal, scan.time_us);
       h.emplace(std::move(azimuths), pre_gyro);
     } else {
-      h.emplace(std::move(azimuths));
+      h.emplace(std::move(azimuths), no_gyro_model());
     }
     objective_.reset(pre_, sensor_.range_resolution, sensor_.range_offset);
     const bool doppler_wanted = options_.use_doppler && sensor_.alternating_chirp;
@@ -696,10 +712,10 @@ class DirectRadarOdometry {
     // 7. poses at the report time
     // (A3) what carries the start to the report time (mid-scan on Boreas): without gyro, the yaw
     // rate is the mean of the last two scans', like the prediction's (A2), one scan's being the
-    // noisiest part of the estimate. Without gyro (G5) is the chord of the scan's motion: at a time
-    // inside the scan the point on the constant-twist arc through the scan's end is taken,
-    // exp((tau / T) log T(x_k; t_k -> t_k + T)), not the chord's direction for part of it (at
-    // 22 m/s and 0.4 rad/s those differ by 7 cm at mid-scan).
+    // noisiest part of the estimate. Without gyro, at a time inside the scan the point on the
+    // constant-twist arc through the scan's end is taken, exp((tau / T) log T(x_k; t_k -> t_k + T)):
+    // (G6) itself, and with the chord (G5) not the chord's direction for part of it (at 22 m/s and
+    // 0.4 rad/s those differ by 7 cm at mid-scan).
     double w_report = frame.yaw_rate;
     if (options_.prediction_smoothing && !use_gyro_model && !history_.empty() && !frame.failed()) {
       const std::size_t n = history_.size();
@@ -913,8 +929,10 @@ class DirectRadarOdometry {
     const StoredScan& a = stored_;
     const double dt = 1e-6 * static_cast<double>(frame.start_us - a.start_us);
     const bool gyro = signal && signal->begin_us() <= a.start_us;
-    const ScanMotion motion_a{a.velocity, a.yaw_rate, a.used_gyro && gyro ? signal : nullptr, a.start_us};
-    const ScanMotion motion_b{previous_.velocity, previous_.yaw_rate, gyro ? signal : nullptr, frame.start_us};
+    const ScanMotion motion_a{a.velocity, a.yaw_rate, a.used_gyro && gyro ? signal : nullptr, a.start_us,
+                              options_.constant_twist};
+    const ScanMotion motion_b{previous_.velocity, previous_.yaw_rate, gyro ? signal : nullptr, frame.start_us,
+                              options_.constant_twist};
     const SE2<double> P0 = a.T_map_start.inverse() * T_map_start;
     corrector_.set_reference(a.pre, a.azimuths, sensor_.range_resolution, sensor_.range_offset);
     const ScanPairAlignmentResult r =
@@ -923,7 +941,7 @@ class DirectRadarOdometry {
     if (!r.ok) return;
     const SE2<double> P = SE2<double>::from_xytheta(r.z[0], r.z[1], r.z[2]);
     Eigen::Vector3d d = (P0.inverse() * P).log();
-    d.head<2>() *= options_.pair_prediction_weight;
+    d.head<2>() *= pair_prediction_weight_;
     d[2] *= gyro ? 0.0 : options_.pair_prediction_rotation_weight;
     T_map_start = T_map_start * SE2<double>::exp(d);
     frame.prediction_correction = d;
@@ -985,8 +1003,10 @@ class DirectRadarOdometry {
     ScanPairAligner<Scalar>& pair = search ? aligner_ : settler_;
     pair.set_reference(a.pre, a.azimuths, res, off);
     if (!unknown) {
-      ScanMotion motion_a{a.velocity, a.yaw_rate, a.used_gyro && gyro ? signal : nullptr, a.start_us};
-      ScanMotion motion_b{previous_.velocity, previous_.yaw_rate, gyro ? signal : nullptr, frame.start_us};
+      ScanMotion motion_a{a.velocity, a.yaw_rate, a.used_gyro && gyro ? signal : nullptr, a.start_us,
+                          options_.constant_twist};
+      ScanMotion motion_b{previous_.velocity, previous_.yaw_rate, gyro ? signal : nullptr, frame.start_us,
+                          options_.constant_twist};
       const SE2d& P0 = found.T_a_b;
       const ScanPairAlignmentResult r =
           pair.align(pre_, azimuths, dt, PairMotionModel::kRelativePose,
@@ -1009,10 +1029,10 @@ class DirectRadarOdometry {
     Eigen::Vector4d z0 = gyro ? Eigen::Vector4d(T.x() / dt, T.y() / dt, 0, 0)
                               : Eigen::Vector4d(T.x() / dt, T.y() / dt, T.angle() / dt, 0);
     if (!search) {
-      // The previous scan's body velocity at its start (without gyro DRO's velocity is the chord
-      // over the scan, at the heading of mid-scan).
+      // The previous scan's body velocity at its start (with the chord, DRO's velocity is the
+      // chord over the scan, at the heading of mid-scan).
       Eigen::Vector2d u = a.velocity;
-      if (!a.used_gyro) {
+      if (!a.used_gyro && !options_.constant_twist) {
         const double h = -0.5 * a.yaw_rate * 1e-6 * static_cast<double>(a.time_us.back() - a.time_us.front());
         u = Eigen::Vector2d(std::cos(h) * u.x() - std::sin(h) * u.y(),
                             std::sin(h) * u.x() + std::cos(h) * u.y());
@@ -1026,8 +1046,9 @@ class DirectRadarOdometry {
       return std::nullopt;
     }
     const PairTrajectory& pi = r.trajectory;
-    // a's motion in DRO's terms: without gyro the chord velocity over its scan in its start
-    // frame (G5), with gyro the body velocity at mid-scan (G4).
+    // a's motion in DRO's terms: with gyro the body velocity at mid-scan (G4), without the twist
+    // of the constant-twist motion over its scan (G6) or the chord velocity in its start frame
+    // (G5).
     const double Ta = 1e-6 * static_cast<double>(a.time_us.back() - a.time_us.front());
     const double Tb = 1e-6 * static_cast<double>(time_us.back() - time_us.front());
     const auto dro_state = [&](double t0, double span) {
@@ -1036,6 +1057,7 @@ class DirectRadarOdometry {
         const Eigen::Vector2d u = pi.velocity(t0 + 0.5 * span);
         return Eigen::Vector3d(u.x(), u.y(), 0.0);
       }
+      if (options_.constant_twist) return Eigen::Vector3d(rel.log() / span);
       return Eigen::Vector3d(rel.x() / span, rel.y() / span, rel.angle() / span);
     };
     const Eigen::Vector3d xa = dro_state(0.0, Ta);
@@ -1045,7 +1067,7 @@ class DirectRadarOdometry {
       if (gyro)
         ha.emplace(a.azimuths, preintegrate_gyro<Scalar>(*signal, a.time_us));
       else
-        ha.emplace(a.azimuths);
+        ha.emplace(a.azimuths, no_gyro_model());
       ha->set_state(Vector2(static_cast<Scalar>(xa[0]), static_cast<Scalar>(xa[1])),
                     static_cast<Scalar>(gyro ? 0.0 : xa[2]));
       map_.reset();
@@ -1145,13 +1167,18 @@ class DirectRadarOdometry {
     return std::copysign(std::max(std::abs(a) - options_.yaw_acceleration_noise, 0.0), a);
   }
 
-  // T(x; t_a -> t_b): (G4) with the gyro signal, (G5) without.
-  static SE2<double> motion(const Eigen::Vector2d& v, double w, const GyroSignal* signal,
-                            std::int64_t t_a, std::int64_t t_b) {
+  // T(x; t_a -> t_b): (G4) with the gyro signal, (G6) or (G5) without.
+  SE2<double> motion(const Eigen::Vector2d& v, double w, const GyroSignal* signal,
+                     std::int64_t t_a, std::int64_t t_b) const {
     if (t_b <= t_a) return t_b == t_a ? SE2<double>() : motion(v, w, signal, t_b, t_a).inverse();
     if (signal && t_a >= signal->begin_us() && t_b <= signal->end_us())
       return relative_pose_with_gyro<double>(*signal, t_a, t_b, v);
+    if (options_.constant_twist) return relative_pose_constant_twist<double>(v, w, t_a, t_b);
     return relative_pose_without_gyro<double>(v, w, t_a, t_b);
+  }
+
+  MotionModel no_gyro_model() const {
+    return options_.constant_twist ? MotionModel::kConstantTwist : MotionModel::kWithoutGyro;
   }
 
   template <typename ImageScalar>
@@ -1226,6 +1253,7 @@ class DirectRadarOdometry {
   ScanPairAligner<Scalar> aligner_;
   ScanPairAligner<Scalar> corrector_;
   ScanPairAligner<Scalar> settler_;   // (R0) the settling scans' alignment
+  double pair_prediction_weight_;  // (R1), the sensor default resolved
   int direction_ = 0;                  // sign of the last clearly non-zero v_x, for kReversal
   SE2<double> T_map_first_report_;
   int frame_index_ = 0;

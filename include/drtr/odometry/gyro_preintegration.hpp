@@ -19,7 +19,9 @@
 // sample interval, so the rule's error is O(step^4 |w|^4)):
 //   (G4) T_a_b = (R(theta(t_a, t_b)), A_ab v),  A_ab = integral_{t_a}^{t_b} R(theta(t_a, tau)) dtau
 // Without a gyro the yaw rate w is a state and the velocity v is constant in the scan-start frame:
-//   (G5) T_a_b = (R(w (t_b - t_a)), v (t_b - t_a)).
+//   (G5) T_a_b = (R(w (t_b - t_a)), v (t_b - t_a)),
+// or (free) with v a body velocity constant in the rotating radar frame, the arc
+//   (G6) T_a_b = exp((v, w) (t_b - t_a)).
 //
 // Frames and signs (section 0): the yaw rate is about the radar z axis (down), positive turning
 // right, so R(theta) = [cos -sin; sin cos] in the radar's (x forward, y right) coordinates is the
@@ -483,6 +485,24 @@ SE2<Scalar> relative_pose_without_gyro(const Eigen::Matrix<Scalar, 2, 1>& v, Sca
     J_v->row(2).setZero();
   }
   if (J_w) *J_w = Eigen::Matrix<Scalar, 3, 1>(Scalar(0), Scalar(0), dt);
+  return T;
+}
+
+/// (G6) (free): the motion from t_a to t_b [us] at body velocity v [m/s], constant in the
+/// rotating radar frame, and yaw rate w [rad/s]: the arc T_a_b = exp((v, w) (t_b - t_a)) of
+/// se2.hpp, (E1). Times in any order. Jacobians in the right-perturbation convention:
+/// [J_v | J_w] = Jr((v, w) dt) dt [s].
+template <typename Scalar>
+SE2<Scalar> relative_pose_constant_twist(const Eigen::Matrix<Scalar, 2, 1>& v, Scalar w,
+                                         std::int64_t t_a, std::int64_t t_b,
+                                         Eigen::Matrix<Scalar, 3, 2>* J_v = nullptr,
+                                         Eigen::Matrix<Scalar, 3, 1>* J_w = nullptr) {
+  const Scalar dt = static_cast<Scalar>(static_cast<double>(t_b - t_a) * 1e-6);
+  typename SE2<Scalar>::Jacobian Jr;
+  const SE2<Scalar> T = SE2<Scalar>::exp(
+      typename SE2<Scalar>::Tangent(v.x() * dt, v.y() * dt, w * dt), (J_v || J_w) ? &Jr : nullptr);
+  if (J_v) *J_v = Jr.template leftCols<2>() * dt;
+  if (J_w) *J_w = Jr.col(2) * dt;
   return T;
 }
 

@@ -6,9 +6,9 @@
 // the first scan (no map yet), and J_D the Doppler term of alternating chirps (doppler_term.hpp),
 // absent for sensors without them, lambda = doppler_weight. J_D depends on x only through the
 // radial velocity u_n of each azimuth:
-//   (O2) u_n = d_n^T v                 with a gyro (v_n = v),
-//        u_n = e_n^T v, e_n = R(w tau_n) d_n   without (v_n = R(w tau_n)^T v),
-//   (O3) du_n/dv = d_n (gyro) or e_n;  du_n/dw = tau_n (e_n^perp)^T v  (without gyro).
+//   (O2) u_n = d_n^T v                 with a gyro or the constant twist (v_n = v),
+//        u_n = e_n^T v, e_n = R(w tau_n) d_n   with the chord (v_n = R(w tau_n)^T v),
+//   (O3) du_n/dv = d_n or e_n;  du_n/dw = tau_n (e_n^perp)^T v  (chord; 0 otherwise).
 // The Newton model of J_D uses the per-row second derivative d2J_D/du_n^2 by a forward difference
 // of the exact per-row derivative (step doppler_hessian_step [m/s]; one extra evaluation):
 //   (O4) H_D = sum_n (d2J_D/du_n^2) (du_n/dx)(du_n/dx)^T.
@@ -56,7 +56,7 @@ class OdometryProblem {
 
   /// 2 with a gyro or a fixed yaw rate (the first scan: J_D alone does not constrain it), else 3.
   int dimension() const {
-    return h_.model() == MotionModel::kWithGyro || fix_yaw_rate_ ? 2 : 3;
+    return !has_yaw_rate_state(h_.model()) || fix_yaw_rate_ ? 2 : 3;
   }
   bool has_direct_term() const { return map_ != nullptr; }
   bool has_doppler_term() const { return doppler_ != nullptr; }
@@ -79,11 +79,11 @@ class OdometryProblem {
     for (std::size_t n = 0; n < u_.size(); ++n) u_[n] = radial_direction(n).dot(h_.velocity());
   }
 
-  // d_n with a gyro, e_n without: (O2).
+  // e_n with the chord, d_n otherwise: (O2).
   Vector2 radial_direction(std::size_t n) const {
-    return h_.model() == MotionModel::kWithGyro ? h_.azimuth_constants()[n].direction
-                                                : h_.row(static_cast<int>(n)).direction;
+    return chord() ? h_.row(static_cast<int>(n)).direction : h_.azimuth_constants()[n].direction;
   }
+  bool chord() const { return h_.model() == MotionModel::kWithoutGyro; }
 
   ObjectiveDerivatives evaluate(const Eigen::Vector3d& x, bool smooth) {
     set_state(x);
@@ -102,7 +102,7 @@ class OdometryProblem {
       Eigen::Vector3d du_dx = Eigen::Vector3d::Zero();  // (O3)
       const Eigen::Vector2d e = radial_direction(n).template cast<double>();
       du_dx.head<2>() = e;
-      if (dimension() == 3)
+      if (dimension() == 3 && chord())
         du_dx[2] = static_cast<double>(h_.azimuth_constants()[n].tau) * Eigen::Vector2d(-e[1], e[0]).dot(v);
       out.gradient += (lambda_ * static_cast<double>(du_[n])) * du_dx;
       if (smooth) {

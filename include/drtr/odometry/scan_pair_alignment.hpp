@@ -65,14 +65,16 @@ inline int pair_state_size(PairMotionModel model) {
   return model == PairMotionModel::kRadarOnly ? 4 : 3;
 }
 
-/// A known motion inside one scan, as DRO solved it: without gyro theta = w tau, p = v tau with v
-/// in the scan-start frame (G5); with gyro theta from the signal (bias removed) and p = A(tau) v,
-/// v the body velocity (G4). Times tau [s] from the scan's first azimuth.
+/// A known motion inside one scan, as DRO solved it: without gyro theta = w tau and p = v tau with
+/// v in the scan-start frame (G5), or the arc exp((v, w) tau) with v the body velocity (G6,
+/// constant_twist); with gyro theta from the signal (bias removed) and p = A(tau) v, v the body
+/// velocity (G4). Times tau [s] from the scan's first azimuth.
 struct ScanMotion {
   Eigen::Vector2d velocity = Eigen::Vector2d::Zero();  ///< [m/s]
   double yaw_rate = 0;                                 ///< [rad/s], without gyro
   const GyroSignal* gyro = nullptr;                    ///< set: the gyro model
   std::int64_t start_us = 0;                           ///< [us] the scan's first azimuth
+  bool constant_twist = false;                         ///< without gyro: (G6), not (G5)
 };
 
 /// The radar's motion from t = 0 (scan a's first azimuth) on a grid: pose and body velocity.
@@ -434,7 +436,10 @@ class ScanPairAligner {
         const double tau = k * PairTrajectory::kStep;
         const double theta = m.yaw_rate * tau, c = std::cos(theta), s = std::sin(theta);
         const Eigen::Vector2d& v = m.velocity;
-        table.set(k, theta, v * tau, Eigen::Vector2d(c * v.x() + s * v.y(), -s * v.x() + c * v.y()));
+        if (m.constant_twist)
+          table.set(k, theta, SE2d::exp(Eigen::Vector3d(v.x(), v.y(), m.yaw_rate) * tau).translation(), v);
+        else
+          table.set(k, theta, v * tau, Eigen::Vector2d(c * v.x() + s * v.y(), -s * v.x() + c * v.y()));
       }
       return;
     }

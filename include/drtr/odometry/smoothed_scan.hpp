@@ -31,23 +31,28 @@
 //        content is multiplied by s (values under 1e-30 flushed to 0) and s reset to 1.
 //
 // Cartesian conversion of scan I (rows n = 0..N-1, bins m, pixel (n, m) at h = r_m e_n + o_n in
-// the scan-start frame S, (U2) of undistortion.hpp; S at T_map_scan in the map):
+// the scan-start frame S, (U2) of undistortion.hpp, o_n = p_n - s_n e_n with p_n the azimuth's
+// position and s_n = e_n^T (p_n - o_n) its range-Doppler shift; S at T_map_scan in the map):
 //   (S3) a map pixel p goes to q = T_map_scan^-1 p. Between rows n and n+1 (row N-1 is followed
-//        by row 0: the scan wraps across 2 pi) e and o are interpolated linearly,
-//        e(f) = (1-f) e_n + f e_{n+1}, o(f) = (1-f) o_n + f o_{n+1}, f in [0, 1), so the points of
-//        that row cell are exactly (1-f) h(n, r) + f h(n+1, r) = r e(f) + o(f). q lies in cell n
-//        when c(n) = e_n x (q - o_n) >= 0 > c(n+1) (x: the 2-D cross product; c decreases through
-//        0 where the beam sweeps past q, and increases through 0 on the opposite ray). The cell is
-//        found by walking from a guess (a 4096-entry table angle -> row built from the rows' e_n
-//        angles, or the previous pixel's cell); f is the root in [0, 1) of the quadratic
-//        e(f) x (q - o(f)) = 0, and r = e(f)^T (q - o(f)) / |e(f)|^2, the fractional bin
-//        col = (r - range_offset) / range_resolution - 0.5. No atan2 approximation enters the
-//        result: the table only seeds the walk. Where the beams cover a direction twice (a yaw
-//        rate > 0 sweeps them over more than 2 pi) the walk keeps the first cell it reaches (from
-//        the table's guess: the earlier rows).
-//   (S4) I_cart(p) = (1-f) ((1-g) I(n, m0) + g I(n, m0+1)) + f ((1-g) I(n+1, m0) + g I(n+1, m0+1))
-//        with m0 = floor(col), g = col - m0 (the last cell of the window when col = last_bin);
-//        0 when col is outside [first_bin, last_bin] or r > max_range_m.
+//        by row 0: the scan wraps across 2 pi) the beams are interpolated linearly,
+//        e(f) = (1-f) e_n + f e_{n+1}, p(f) = (1-f) p_n + f p_{n+1}, f in [0, 1). q lies in cell
+//        n when c(n) = e_n x (q - p_n) >= 0 > c(n+1) (x: the 2-D cross product; c decreases
+//        through 0 where the beam sweeps past q, and increases through 0 on the opposite ray). The
+//        cell is found by walking from a guess (a 4096-entry table angle -> row built from the
+//        rows' e_n angles, or the previous pixel's cell); f is the root in [0, 1) of the quadratic
+//        e(f) x (q - p(f)) = 0, r = e(f)^T (q - p(f)) / |e(f)|^2 the range from the beam's origin,
+//        and each row is read at its own measured range r + s_k, the fractional bin
+//        col_k = (r + s_k - range_offset) / range_resolution - 0.5 (k = n, n+1). Interpolating o
+//        instead would read both rows at one bin: with alternating chirps s_n and s_{n+1} differ
+//        by 2 beta d^T v (2.2 m straight ahead at 22 m/s), and every return would be smeared over
+//        that length in the map. No atan2 approximation enters the result: the table only seeds
+//        the walk. Where the beams cover a direction twice (a yaw rate > 0 sweeps them over more
+//        than 2 pi) the walk keeps the first cell it reaches (from the table's guess: the earlier
+//        rows).
+//   (S4) I_cart(p) = (1-f) ((1-g_n) I(n, m_n) + g_n I(n, m_n+1)) + f ((1-g_{n+1}) I(n+1, m_{n+1})
+//        + g_{n+1} I(n+1, m_{n+1}+1)) with m_k = floor(col_k), g_k = col_k - m_k (the last cell of
+//        the window when col_k = last_bin); a row's term is 0 when its col_k is outside
+//        [first_bin, last_bin] or r + s_k > max_range_m.
 //
 // Sampling (the solver's hot path; inline, no allocation, no throw):
 //   (S6) sample: Mbar bilinear at p and the exact derivative of that bilinear interpolant [1/m].
@@ -60,9 +65,11 @@
 // and the samplers return false.
 //
 // Skipping empty space:
-//   (S8) skipping: a cell's points lie in the convex hull of its four corners h(n, ra), h(n, rb),
-//        h(n+1, ra), h(n+1, rb), so a map pixel can be non-zero only if it lies in the bounding box
-//        of such a hull for a (row cell, 8-bin block) with a non-zero corner pixel. Only the 4 x 4
+//   (S8) skipping: the points of cell n at ranges [ra, rb] from the beams' origins lie in the
+//        convex hull of the four corners r e_k + p_k, r in {ra, rb}, k in {n, n+1}, so a map pixel
+//        can be non-zero only if it lies in the bounding box of such a hull for a (row cell, bin
+//        block) with a non-zero pixel, ra and rb the block's measured ranges less the larger and
+//        the smaller of the two rows' shifts s_k. Only the 4 x 4
 //        pixel tiles those boxes touch are converted; every other pixel of I_cart is exactly 0 and,
 //        by (S2), costs nothing. The result is identical to converting every pixel.
 //
@@ -156,22 +163,25 @@ class ScanToWindow {
     max_range_ = static_cast<Scalar>(scan.max_range_m);
     inv_range_res_ = static_cast<Scalar>(1.0 / range_resolution_m);
     col_offset_ = static_cast<Scalar>(-range_offset_m / range_resolution_m - 0.5);
+    col_max_ = std::min(Scalar(last_), max_range_ * inv_range_res_ + col_offset_);
     range_res_ = range_resolution_m;
     range_offset_ = range_offset_m;
 
     // Row arrays with row 0 repeated at index N: cell N-1 is the wrap cell (S3).
     ex_.resize(static_cast<std::size_t>(rows) + 1);
     ey_.resize(ex_.size());
-    ox_.resize(ex_.size());
-    oy_.resize(ex_.size());
+    px_.resize(ex_.size());
+    py_.resize(ex_.size());
+    shift_.resize(ex_.size());
     bool finite = true;
     for (int n = 0; n <= rows; ++n) {
       const UndistortionRow<Scalar>& row = h.row(n == rows ? 0 : n);
       ex_[n] = row.direction[0];
       ey_[n] = row.direction[1];
-      ox_[n] = row.offset[0];
-      oy_[n] = row.offset[1];
-      finite = finite && row.direction.allFinite() && row.offset.allFinite();
+      px_[n] = row.position[0];
+      py_[n] = row.position[1];
+      shift_[n] = row.direction.dot(row.position - row.offset) * inv_range_res_;  // in bins
+      finite = finite && row.direction.allFinite() && row.offset.allFinite() && row.position.allFinite();
     }
     ensure(finite, ErrorCode::kNumerical, "smoothed scan: the undistortion rows are not finite");
 
@@ -224,8 +234,8 @@ class ScanToWindow {
   Scalar value_at(Scalar qx, Scalar qy, int& n_io) const {
     const Scalar* ex = ex_.data();
     const Scalar* ey = ey_.data();
-    const Scalar* ox = ox_.data();
-    const Scalar* oy = oy_.data();
+    const Scalar* ox = px_.data();
+    const Scalar* oy = py_.data();
     auto cross = [&](int k) { return ex[k] * (qy - oy[k]) - ey[k] * (qx - ox[k]); };
     int n = n_io;
     Scalar c0 = cross(n);
@@ -256,18 +266,22 @@ class ScanToWindow {
     const Scalar exf = ex[n] + f * dex, eyf = ey[n] + f * dey;
     const Scalar wx = qx - (ox[n] + f * dox), wy = qy - (oy[n] + f * doy);
     const Scalar r = (exf * wx + eyf * wy) / (exf * exf + eyf * eyf);
-    if (!(r <= max_range_)) return Scalar(0);
+    // (S4), each row at its own measured range r + s_k, col_k = col + s_k / range_resolution
     const Scalar col = r * inv_range_res_ + col_offset_;
-    if (!(col >= Scalar(first_) && col <= Scalar(last_))) return Scalar(0);
-    // (S4)
+    const Scalar* row0 = image_ + static_cast<std::ptrdiff_t>(n) * stride_;
+    const Scalar* row1 = image_ + static_cast<std::ptrdiff_t>(n + 1 == rows_ ? 0 : n + 1) * stride_;
+    return (Scalar(1) - f) * row_value(row0, col + shift_[n]) + f * row_value(row1, col + shift_[n + 1]);
+  }
+
+  /// (S4) along one row: the row read at fractional bin col, 0 outside the window (and beyond
+  /// max_range_m).
+  Scalar row_value(const Scalar* row, Scalar col) const {
+    if (!(col >= Scalar(first_) && col <= col_max_)) return Scalar(0);
     int m0 = static_cast<int>(col);
     if (m0 > last_cell_) m0 = last_cell_;
     const int m1 = m0 < last_ ? m0 + 1 : m0;
     const Scalar g = col - Scalar(m0);
-    const Scalar* row0 = image_ + static_cast<std::ptrdiff_t>(n) * stride_;
-    const Scalar* row1 = image_ + static_cast<std::ptrdiff_t>(n + 1 == rows_ ? 0 : n + 1) * stride_;
-    return (Scalar(1) - f) * ((Scalar(1) - g) * row0[m0] + g * row0[m1]) +
-           f * ((Scalar(1) - g) * row1[m0] + g * row1[m1]);
+    return (Scalar(1) - g) * row[m0] + g * row[m1];
   }
 
   /// I_cart at window pixel (i, j) without any skipping, walking from the table's guess: the
@@ -290,8 +304,11 @@ class ScanToWindow {
   }
   Scalar ex(int n) const { return ex_[n]; }
   Scalar ey(int n) const { return ey_[n]; }
-  Scalar ox(int n) const { return ox_[n]; }
-  Scalar oy(int n) const { return oy_[n]; }
+  /// [m] p_n, the azimuth's position (S3).
+  Scalar px(int n) const { return px_[n]; }
+  Scalar py(int n) const { return py_[n]; }
+  /// [m] s_n, the row's range-Doppler shift (S3).
+  Scalar shift(int n) const { return shift_[n] / inv_range_res_; }
   Scalar pose_cos() const { return cos_; }
   Scalar pose_sin() const { return sin_; }
   Scalar pose_x() const { return tx_; }
@@ -302,9 +319,9 @@ class ScanToWindow {
   int stride_ = 0;
   const Scalar* image_ = nullptr;
   int first_ = 0, last_ = 0, last_cell_ = 0;
-  Scalar max_range_ = 0, inv_range_res_ = 1, col_offset_ = 0;
+  Scalar max_range_ = 0, inv_range_res_ = 1, col_offset_ = 0, col_max_ = 0;
   double range_res_ = 1, range_offset_ = 0;
-  std::vector<Scalar> ex_, ey_, ox_, oy_;
+  std::vector<Scalar> ex_, ey_, px_, py_, shift_;
   std::vector<int> table_;
   double phi0_ = 0, table_scale_ = 1;
   Scalar cos_ = 1, sin_ = 0, tx_ = 0, ty_ = 0, dx0_ = 0, dy0_ = 0, res_ = 1;
@@ -765,15 +782,17 @@ class SmoothedScan {
           row_flags_.data() + static_cast<std::size_t>(n + 1 == rows ? 0 : n + 1) * blocks;
       for (int b = 0; b < blocks; ++b) {
         if (!(f0[b] | f1[b])) continue;
-        const Scalar ra = ctx.range_of_bin(first + kBlock * b);
-        const Scalar rb = ctx.range_of_bin(std::min(first + kBlock * (b + 1), last));
+        const Scalar s_hi = std::max(ctx.shift(n), ctx.shift(n + 1));
+        const Scalar s_lo = std::min(ctx.shift(n), ctx.shift(n + 1));
+        const Scalar ra = ctx.range_of_bin(first + kBlock * b) - s_hi;
+        const Scalar rb = ctx.range_of_bin(std::min(first + kBlock * (b + 1), last)) - s_lo;
         Scalar imin = std::numeric_limits<Scalar>::max(), imax = -imin;
         Scalar jmin = imin, jmax = -imin;
         for (int k = 0; k < 4; ++k) {
           const int row = n + (k >> 1);
           const Scalar r = (k & 1) ? rb : ra;
-          const Scalar qx = r * ctx.ex(row) + ctx.ox(row);
-          const Scalar qy = r * ctx.ey(row) + ctx.oy(row);
+          const Scalar qx = r * ctx.ex(row) + ctx.px(row);
+          const Scalar qy = r * ctx.ey(row) + ctx.py(row);
           const Scalar px = c * qx - s * qy + tx;
           const Scalar py = s * qx + c * qy + ty;
           const Scalar fi = Scalar(half_) - (px - centre_x_) * inv_res_;

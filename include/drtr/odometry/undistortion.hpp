@@ -14,11 +14,19 @@
 // With gyro (theta_n, A_n from gyro_preintegration.hpp; p_n = A_n v, v_n = v, v a body velocity
 // constant in the rotating radar frame):
 //   (U3) o_n = A_n v - c_n (d_n^T v) e_n,             dh/dv = A_n - c_n e_n d_n^T.
-// Without gyro (theta_n = w tau_n, p_n = tau_n v, v_n = R(theta_n)^T v, v constant in the
-// scan-start frame; then d_n^T v_n = e_n^T v):
+// Without gyro, the reference chord (theta_n = w tau_n, p_n = tau_n v, v_n = R(theta_n)^T v, v
+// constant in the scan-start frame; then d_n^T v_n = e_n^T v):
 //   (U4) o_n = tau_n v - c_n (e_n^T v) e_n,           dh/dv = tau_n I - c_n e_n e_n^T,
 //   (U5) dh/dw = tau_n (r_m e_n^perp - c_n ((e_n^perp)^T v e_n + (e_n^T v) e_n^perp))
 //              = r_m g_n + f_n,   g_n = tau_n e_n^perp,   f_n = -c_n tau_n (...).
+// Without gyro, the constant twist (free; theta_n = w tau_n, v a body velocity constant in the
+// rotating radar frame as with gyro, so the radar moves on the arc of se2.hpp's exp):
+//   (U6) p_n = A_n v,  A_n = tau_n V(w tau_n),  V(theta) = [a -b; b a],  a = sin(theta) / theta,
+//        b = (1 - cos(theta)) / theta;  v_n = v;  o_n and dh/dv as (U3);
+//   (U7) dh/dw = r_m g_n + f_n,  g_n = tau_n e_n^perp,
+//        f_n = tau_n^2 V'(w tau_n) v - c_n tau_n (d_n^T v) e_n^perp,  V' = [a' -b'; b' a'].
+// The chord is the reference's: over a scan turning by w T it leaves the arc by the sagitta
+// v w T^2 / 8, 7 cm at 22 m/s, 0.4 rad/s and T = 0.25 s, which the solve cannot fit.
 // dh/dv is the same for every bin of a row, and dh/dw is affine in r_m: an objective's gradient
 // can sum its per-pixel image gradients per row and multiply by the row's Jacobian once.
 //
@@ -50,11 +58,34 @@
 
 namespace drtr {
 
-/// The two intra-scan motion models of section 2.
+/// The intra-scan motion models: section 2's two and the constant twist.
 enum class MotionModel {
-  kWithGyro,     ///< theta_n from the gyro, v constant in the rotating radar frame, (U3)
-  kWithoutGyro,  ///< theta_n = w tau_n, v constant in the scan-start frame, (U4), (U5)
+  kWithGyro,        ///< theta_n from the gyro, v constant in the rotating radar frame, (U3)
+  kWithoutGyro,     ///< theta_n = w tau_n, v constant in the scan-start frame, (U4), (U5)
+  kConstantTwist,   ///< theta_n = w tau_n, v constant in the rotating radar frame, (U6), (U7)
 };
+
+/// true for the models whose state holds the yaw rate w.
+inline bool has_yaw_rate_state(MotionModel model) { return model != MotionModel::kWithGyro; }
+
+/// V(theta) of (U6) as (a, b) and its derivative (a', b'), in double: Taylor series where the
+/// closed forms cancel (|theta| < 0.25; the first omitted terms are below 1e-13, the closed
+/// forms above it lose at most 1e-14 relative).
+inline void arc_coefficients(double theta, double& a, double& b, double& da, double& db) {
+  if (std::abs(theta) < 0.25) {
+    const double t2 = theta * theta;
+    a = 1 - t2 / 6 * (1 - t2 / 20 * (1 - t2 / 42 * (1 - t2 / 72)));
+    b = theta / 2 * (1 - t2 / 12 * (1 - t2 / 30 * (1 - t2 / 56 * (1 - t2 / 90))));
+    da = -theta / 3 * (1 - t2 / 10 * (1 - t2 / 28 * (1 - t2 / 54 * (1 - t2 / 88))));
+    db = 0.5 * (1 - t2 / 4 * (1 - t2 / 18 * (1 - t2 / 40 * (1 - t2 / 70 * (1 - t2 / 108)))));
+    return;
+  }
+  const double s = std::sin(theta), c = std::cos(theta);
+  a = s / theta;
+  b = (1 - c) / theta;
+  da = (c - a) / theta;
+  db = (s - b) / theta;
+}
 
 /// How a scan's chirp flags become the signs s_n of (U1), and the Doppler constant beta.
 struct DopplerOptions {
@@ -157,10 +188,14 @@ class Undistortion {
   using Matrix2 = Eigen::Matrix<Scalar, 2, 2>;
   using Row = UndistortionRow<Scalar>;
 
-  /// Without gyro: the state is (v, w). Rows start at the state (0, 0).
-  explicit Undistortion(std::vector<AzimuthConstants<Scalar>> azimuths)
-      : model_(MotionModel::kWithoutGyro), azimuths_(std::move(azimuths)) {
+  /// Without gyro: the state is (v, w); `model` kWithoutGyro (the reference chord) or
+  /// kConstantTwist. Rows start at the state (0, 0).
+  explicit Undistortion(std::vector<AzimuthConstants<Scalar>> azimuths,
+                        MotionModel model = MotionModel::kWithoutGyro)
+      : model_(model), azimuths_(std::move(azimuths)) {
     ensure(!azimuths_.empty(), ErrorCode::kInvalidArgument, "undistortion: a scan needs azimuths");
+    ensure(has_yaw_rate_state(model), ErrorCode::kInvalidArgument,
+           "undistortion: the gyro model needs the gyro preintegration");
     rows_.resize(azimuths_.size());
     set_state(Vector2::Zero(), Scalar(0));
   }
@@ -211,6 +246,32 @@ class Undistortion {
         row.dh_dv = g.A - (a.doppler * g.direction) * a.direction.transpose();
         row.dh_dw_slope.setZero();
         row.dh_dw_offset.setZero();
+      }
+      return;
+    }
+    if (model_ == MotionModel::kConstantTwist) {
+      for (std::size_t n = 0; n < rows_.size(); ++n) {
+        const AzimuthConstants<Scalar>& a = azimuths_[n];
+        Row& row = rows_[n];
+        const double theta = static_cast<double>(w) * static_cast<double>(a.tau);
+        double va, vb, dva, dvb;
+        arc_coefficients(theta, va, vb, dva, dvb);
+        row.rotation = Vector2(static_cast<Scalar>(std::cos(theta)), static_cast<Scalar>(std::sin(theta)));
+        const Vector2 e = rotate(row.rotation, a.direction);
+        const Vector2 e_perp(-e[1], e[0]);
+        Matrix2 A, dA;  // (U6) A_n and dA_n/dw = tau^2 V'
+        A << static_cast<Scalar>(va), static_cast<Scalar>(-vb), static_cast<Scalar>(vb), static_cast<Scalar>(va);
+        dA << static_cast<Scalar>(dva), static_cast<Scalar>(-dvb), static_cast<Scalar>(dvb), static_cast<Scalar>(dva);
+        A *= a.tau;
+        dA *= a.tau * a.tau;
+        const Scalar d_v = a.direction.dot(v);  // = d_n^T v_n
+        row.direction = e;
+        row.position = A * v;
+        row.velocity = v;
+        row.offset = row.position - (a.doppler * d_v) * e;  // (U3) with (U6)
+        row.dh_dv = A - (a.doppler * e) * a.direction.transpose();
+        row.dh_dw_slope = a.tau * e_perp;  // (U7)
+        row.dh_dw_offset = dA * v - (a.doppler * a.tau * d_v) * e_perp;
       }
       return;
     }
@@ -314,6 +375,15 @@ Eigen::Matrix<Scalar, 2, 1> undistort_point_without_gyro(const Eigen::Matrix<Sca
   const Eigen::Matrix<Scalar, 2, 1> v_n = R.transpose() * v;
   const Eigen::Matrix<Scalar, 2, 1> p_n = tau_n * v;
   return undistort_point<Scalar>(v_n, theta, p_n, alpha_n, r_m, doppler);
+}
+
+/// [m] (U1) with the constant twist (U6): theta_n = w tau_n, p_n = tau_n V(w tau_n) v, v_n = v;
+/// v [m/s], w [rad/s], tau_n [s]. In double: the slow reference.
+inline Eigen::Vector2d undistort_point_constant_twist(const Eigen::Vector2d& v, double w,
+                                                      double tau_n, double alpha_n, double r_m,
+                                                      double doppler) {
+  const SE2<double> T = SE2<double>::exp(Eigen::Vector3d(v.x() * tau_n, v.y() * tau_n, w * tau_n));
+  return undistort_point<double>(v, T.angle(), T.translation(), alpha_n, r_m, doppler);
 }
 
 }  // namespace drtr
