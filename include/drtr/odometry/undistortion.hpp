@@ -68,25 +68,6 @@ enum class MotionModel {
 /// true for the models whose state holds the yaw rate w.
 inline bool has_yaw_rate_state(MotionModel model) { return model != MotionModel::kWithGyro; }
 
-/// V(theta) of (U6) as (a, b) and its derivative (a', b'), in double: Taylor series where the
-/// closed forms cancel (|theta| < 0.25; the first omitted terms are below 1e-13, the closed
-/// forms above it lose at most 1e-14 relative).
-inline void arc_coefficients(double theta, double& a, double& b, double& da, double& db) {
-  if (std::abs(theta) < 0.25) {
-    const double t2 = theta * theta;
-    a = 1 - t2 / 6 * (1 - t2 / 20 * (1 - t2 / 42 * (1 - t2 / 72)));
-    b = theta / 2 * (1 - t2 / 12 * (1 - t2 / 30 * (1 - t2 / 56 * (1 - t2 / 90))));
-    da = -theta / 3 * (1 - t2 / 10 * (1 - t2 / 28 * (1 - t2 / 54 * (1 - t2 / 88))));
-    db = 0.5 * (1 - t2 / 4 * (1 - t2 / 18 * (1 - t2 / 40 * (1 - t2 / 70 * (1 - t2 / 108)))));
-    return;
-  }
-  const double s = std::sin(theta), c = std::cos(theta);
-  a = s / theta;
-  b = (1 - c) / theta;
-  da = (c - a) / theta;
-  db = (s - b) / theta;
-}
-
 /// How a scan's chirp flags become the signs s_n of (U1), and the Doppler constant beta.
 struct DopplerOptions {
   /// [s] beta of (U1); unset: DopplerConstants::beta(scan.sensor.doppler_kappa) (about 0.0505 s
@@ -253,25 +234,24 @@ class Undistortion {
       for (std::size_t n = 0; n < rows_.size(); ++n) {
         const AzimuthConstants<Scalar>& a = azimuths_[n];
         Row& row = rows_[n];
-        const double theta = static_cast<double>(w) * static_cast<double>(a.tau);
-        double va, vb, dva, dvb;
-        arc_coefficients(theta, va, vb, dva, dvb);
-        row.rotation = Vector2(static_cast<Scalar>(std::cos(theta)), static_cast<Scalar>(std::sin(theta)));
+        // (U6) p_n = tau V v and A_n, dA_n/dw v from se2.hpp's exp of the twist tau (v, w) and
+        // its right Jacobian Jr: d p / d(v, w) = R(theta) Jr.topRows<2>() tau
+        typename SE2<Scalar>::Jacobian Jr;
+        const SE2<Scalar> T = SE2<Scalar>::exp(
+            typename SE2<Scalar>::Tangent(v[0] * a.tau, v[1] * a.tau, w * a.tau), &Jr);
+        const Matrix2 A = T.rotation_matrix() * Jr.template topRows<2>().template leftCols<2>() * a.tau;
+        const Vector2 dp_dw = T.rotation_matrix() * Jr.template topRows<2>().col(2) * a.tau;
+        row.rotation = T.unit_complex();
         const Vector2 e = rotate(row.rotation, a.direction);
         const Vector2 e_perp(-e[1], e[0]);
-        Matrix2 A, dA;  // (U6) A_n and dA_n/dw = tau^2 V'
-        A << static_cast<Scalar>(va), static_cast<Scalar>(-vb), static_cast<Scalar>(vb), static_cast<Scalar>(va);
-        dA << static_cast<Scalar>(dva), static_cast<Scalar>(-dvb), static_cast<Scalar>(dvb), static_cast<Scalar>(dva);
-        A *= a.tau;
-        dA *= a.tau * a.tau;
         const Scalar d_v = a.direction.dot(v);  // = d_n^T v_n
         row.direction = e;
-        row.position = A * v;
+        row.position = T.translation();
         row.velocity = v;
         row.offset = row.position - (a.doppler * d_v) * e;  // (U3) with (U6)
         row.dh_dv = A - (a.doppler * e) * a.direction.transpose();
         row.dh_dw_slope = a.tau * e_perp;  // (U7)
-        row.dh_dw_offset = dA * v - (a.doppler * a.tau * d_v) * e_perp;
+        row.dh_dw_offset = dp_dw - (a.doppler * a.tau * d_v) * e_perp;
       }
       return;
     }
