@@ -6,6 +6,7 @@
 #include <Eigen/Core>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <string>
 #include <type_traits>
 #include <vector>
@@ -333,6 +334,57 @@ TEST(DopplerVelocity, RejectsOptionsOutOfTheirDomain) {
 // velocity to that precision: the per-azimuth radial velocities scatter by about 0.8 m/s, i.e.
 // about 0.06 m/s per component for the scan, and disjoint subsets of the azimuths give vx from
 // -0.18 to +0.24 m/s (vy from -0.20 to -0.24): the frame cannot tell forward from backward.
+// (D8): between two plain walls 4 m either side (every row's wall return crosses the 4 m edge
+// of the window somewhere), driving at 10 m/s. Cutting the returns at the window's edge pulls the
+// single-frame speed 2.8 % short (both chirps' cuts shift the row towards 0); the widened window
+// with whole returns in the sum does not.
+TEST(DopplerVelocity, WindowEdgesDoNotPullTowardsStandingStill) {
+  sim::World world;
+  world.seed = 5;
+  world.walls.push_back(sim::Wall{Eigen::Vector2d(-100, -4), Eigen::Vector2d(300, -4), 1.0, false});
+  world.walls.push_back(sim::Wall{Eigen::Vector2d(-100, 4), Eigen::Vector2d(300, 4), 1.0, false});
+  world.min_corner = Eigen::Vector2d(-100, -50);
+  world.max_corner = Eigen::Vector2d(300, 50);
+  sim::RadarModelOptions options;
+  options.max_range = 80.0;
+  options.sub_rays = 3;
+  sim::RadarSimulator radar(world, sensor_parameters<RAS6>(), options, 11);
+  const double speed = 10.0;
+  double error_reference = 0, error_widened = 0;
+  const int scans = 3;
+  for (int k = 0; k < scans; ++k) {
+    const ScanImagef raw = radar.simulate_scan(
+        kStartUs, body_motion(SE2d(0.0, Eigen::Vector2d(20.0 * k, 0.0)), Eigen::Vector2d(speed, 0.0),
+                              0.0, kStartUs),
+        static_cast<std::uint32_t>(k));
+    const DopplerTerm<float> reference(preprocess_scan(raw), raw);
+    DopplerTermOptions term_options;
+    const PreprocessOptions wide =
+        doppler_preprocess_options(PreprocessOptions{}, raw.sensor, kDopplerWindowMarginM, &term_options);
+    EXPECT_NEAR(term_options.sum_min_range_m, raw.sensor.min_range, 1e-12);
+    EXPECT_NEAR(wide.min_range_m, raw.sensor.min_range - kDopplerWindowMarginM, 1e-12);
+    const DopplerTerm<float> widened(preprocess_scan(raw, wide), raw, DopplerOptions{}, term_options);
+    const DopplerVelocity a = estimate_doppler_velocity(reference);
+    const DopplerVelocity b = estimate_doppler_velocity(widened);
+    ASSERT_TRUE(a.ok && b.ok) << a.reason << b.reason;
+    error_reference += (a.velocity.x() / speed - 1) / scans;
+    error_widened += (b.velocity.x() / speed - 1) / scans;
+    EXPECT_LT(std::abs(b.velocity.y()), 0.15);  // one scan's lateral scatter
+  }
+  std::printf("two walls at 10 m/s: single-frame speed error %+.2f %% cut at the window, %+.2f %% "
+              "with (D8)\n", 100 * error_reference, 100 * error_widened);
+  EXPECT_LT(error_reference, -0.015);
+  EXPECT_LT(std::abs(error_widened), 0.005);
+  // Margin 0 is the reference: the options come back unchanged.
+  DopplerTermOptions unchanged;
+  EXPECT_EQ(doppler_preprocess_options(PreprocessOptions{}, sensor_parameters<RAS6>(), 0, &unchanged)
+                .min_range_m,
+            PreprocessOptions{}.min_range_m);
+  EXPECT_LT(unchanged.sum_min_range_m, 0);
+  EXPECT_THROW(doppler_preprocess_options(PreprocessOptions{}, sensor_parameters<RAS6>(), -1, &unchanged),
+               Error);
+}
+
 TEST(DopplerVelocity, RealRas6FrameIsNearlyStationary) {
   const ScanImagef raw = read_polar_png(test::real_ras6_frame());
   const DopplerTerm<float> term = term_of<float>(raw);
@@ -371,13 +423,15 @@ TEST(CliDoppler, PrintsTheRealFramesVelocityAsJson) {
   EXPECT_EQ(j["file"], test::real_ras6_frame());
   ASSERT_EQ(j["velocity_mps"].size(), 2u);
   const double vx = j["velocity_mps"][0], vy = j["velocity_mps"][1];
-  EXPECT_NEAR(vx, 0.033, 0.05);
-  EXPECT_NEAR(vy, -0.215, 0.05);
+  // The program preprocesses with the widened window of (D8), as the odometry does: (0.066,
+  // -0.208) m/s, from 397 rows (3 rows have no whole return peaking inside 4-70 m).
+  EXPECT_NEAR(vx, 0.066, 0.05);
+  EXPECT_NEAR(vy, -0.208, 0.05);
   EXPECT_NEAR(j["speed_mps"].get<double>(), std::hypot(vx, vy), 1e-9);
   EXPECT_EQ(j["forward_speed_mps"].get<double>(), vx);
   EXPECT_NEAR(j["beta_s"].get<double>(), 0.0505342, 1e-6);
   EXPECT_EQ(j["up_chirp_sign"].get<double>(), 1.0);
-  EXPECT_EQ(j["rows_used"], 400);
+  EXPECT_EQ(j["rows_used"], 397);
   EXPECT_GT(j["objective"].get<double>(), 0.0);
 
   const auto flipped = run_drtr("doppler --json --up-chirp-sign -1 " + quote(test::real_ras6_frame()));

@@ -24,6 +24,7 @@
 #include "drtr/sim/motion_state.hpp"
 #include "drtr/sim/radar_model.hpp"
 #include "drtr/sim/radiometry.hpp"
+#include "drtr/sim/receiver_artefacts.hpp"
 #include "drtr/sim/world.hpp"
 #include "drtr/sim/world_generator.hpp"
 #include "test_data.hpp"
@@ -50,6 +51,10 @@ RadarModelOptions quiet_options() {
   o.glint_density = 0;
   o.multipath = false;
   o.ground_strike = false;
+  o.range_ripple_db = 0;
+  o.leakage_db = -400;
+  o.range_sidelobe_db = -400;
+  o.azimuth_sidelobe_db = -400;
   return o;
 }
 
@@ -125,6 +130,125 @@ int row_of_bearing(const ScanImagef& scan, double bearing) {
 }
 
 // ---------------------------------------------------------------------------------------------
+// Receiver artefacts (M9), each alone on the quiet model: one point target 30 m ahead.
+TEST(RadarModel, ReceiverArtefactsEachDoWhatTheySay) {
+  const SensorParameters ras6 = sensor_parameters<RAS6>();
+  const World world = world_with({Scatterer{Eigen::Vector2d(30.0, 0.0), 0.3, 0.0, 0.0}});
+  auto scan_with = [&](const RadarModelOptions& o, std::uint32_t index = 0) {
+    RadarSimulator sim(world, ras6, o, 4);
+    return sim.simulate_scan(0, stationary(), index);
+  };
+  const RadarModelOptions quiet = quiet_options();
+  const ScanImagef base = scan_with(quiet);
+  const int row = row_of_bearing(base, 0.0);
+  const int target = static_cast<int>(std::lround(peak_bin(base, row, 600, 800)));
+  const double counts_per_db = 512;
+
+  // Leakage: the same near-range power in every row, leakage_up_chirp_db more on up-chirp rows.
+  RadarModelOptions leak = quiet;
+  leak.leakage_db = quiet.noise_floor_db + 40;
+  const ScanImagef l = scan_with(leak);
+  const int near = static_cast<int>(std::lround((leak.leakage_peak_m + 0.31) / ras6.range_resolution));
+  for (int n = 2; n < 6; ++n)
+    EXPECT_NEAR(l.intensity(n, near) - l.intensity(n - 2, near), 0.0, 1.0);
+  const double up_minus_down = l.up_chirp[1] ? l.intensity(1, near) - l.intensity(0, near)
+                                             : l.intensity(0, near) - l.intensity(1, near);
+  EXPECT_NEAR(up_minus_down / counts_per_db, leak.leakage_up_chirp_db, 0.05);
+  EXPECT_EQ(l.intensity(row, target), base.intensity(row, target));  // nothing far away
+
+  // Range ripple: a fixed gain per bin, the same in every row and every scan.
+  RadarModelOptions flat = quiet;
+  flat.thermal_noise_db = 20;  // a flat floor for the ripple to show on
+  RadarModelOptions ripple = flat;
+  ripple.range_ripple_db = 0.5;
+  const ScanImagef r0 = scan_with(ripple, 0), r1 = scan_with(ripple, 1), f0 = scan_with(flat);
+  double sum2 = 0;
+  for (int m = 0; m < r0.bins(); ++m) {
+    EXPECT_EQ(r0.intensity(5, m), r1.intensity(5, m));
+    const double d = (r0.intensity(7, m) - f0.intensity(7, m)) / counts_per_db;
+    sum2 += d * d;
+  }
+  const double ripple_std = std::sqrt(sum2 / r0.bins());
+  EXPECT_GT(ripple_std, 0.25);
+  EXPECT_LT(ripple_std, 0.6);
+
+  // Saturation skirts: only above P_sat, falling as exp(-k / L) away from the return.
+  RadarModelOptions skirt = quiet;
+  skirt.range_sidelobe_db = -30;
+  skirt.saturation_db = quiet.noise_floor_db;  // everything above the floor saturates
+  const ScanImagef k = scan_with(skirt);
+  const double at30 = k.intensity(row, target + 30), at70 = k.intensity(row, target + 70);
+  EXPECT_GT(at30, base.intensity(row, target + 30) + 10 * counts_per_db);
+  // 40 bins further on, 40 / L nepers lower: 10 log10(e) 40 / L dB.
+  EXPECT_NEAR((at30 - at70) / counts_per_db, 10.0 * std::log10(std::exp(1.0)) * 40.0 / skirt.range_sidelobe_bins, 0.3);
+  skirt.saturation_db = 300;  // nothing saturates: no skirt
+  EXPECT_EQ(scan_with(skirt).intensity(row, target + 30), base.intensity(row, target + 30));
+
+  // Azimuth sidelobes: row n gains a rho^(k-1) of the power of the same-chirp rows n +- 2k.
+  RadarModelOptions side = quiet;
+  side.azimuth_sidelobe_db = -20;
+  const ScanImagef a = scan_with(side);
+  const int n_az = a.azimuths();
+  auto power = [&](const ScanImagef& s, int n, int m) {
+    return std::pow(10.0, s.intensity((n % n_az + n_az) % n_az, m) / (10.0 * counts_per_db));
+  };
+  for (const int n : {row + 3, row + 4, row + 6}) {
+    double expected = power(base, n, target), weight = std::pow(10.0, -2.0);
+    for (int j = 1; j <= 4; ++j, weight *= side.azimuth_sidelobe_decay)
+      expected += weight * (power(base, n - 2 * j, target) + power(base, n + 2 * j, target));
+    EXPECT_NEAR(power(a, n, target) / expected, 1.0, 0.002) << "row offset " << n - row;
+  }
+}
+
+TEST(ReceiverArtefacts, VariationDrawsFactorsInTheDocumentedRange) {
+  const ReceiverArtefactFactors none = draw_receiver_artefact_factors(0, 1, 0);
+  for (std::size_t i = 0; i < ReceiverArtefactFactors::kNames.size(); ++i) EXPECT_EQ(none[i], 1.0);
+  double lo = 10, hi = -10;
+  for (std::uint32_t run = 0; run < 200; ++run) {
+    const ReceiverArtefactFactors f = draw_receiver_artefact_factors(1, 7, run);
+    for (std::size_t i = 0; i < ReceiverArtefactFactors::kNames.size(); ++i) {
+      lo = std::min(lo, f[i]);
+      hi = std::max(hi, f[i]);
+    }
+  }
+  EXPECT_GE(lo, 0.0);
+  EXPECT_LT(lo, 0.05);
+  EXPECT_LE(hi, 3.0);
+  EXPECT_GT(hi, 2.95);
+  const ReceiverArtefactFactors half = draw_receiver_artefact_factors(0.5, 7, 3);
+  for (std::size_t i = 0; i < ReceiverArtefactFactors::kNames.size(); ++i) {
+    EXPECT_GE(half[i], 0.5);
+    EXPECT_LE(half[i], 2.0);
+  }
+  EXPECT_EQ(draw_receiver_artefact_factors(1, 7, 3).leakage, draw_receiver_artefact_factors(1, 7, 3).leakage);
+  EXPECT_NE(draw_receiver_artefact_factors(1, 7, 3).leakage, draw_receiver_artefact_factors(1, 7, 4).leakage);
+  EXPECT_THROW(draw_receiver_artefact_factors(1.5, 7, 0), Error);
+  EXPECT_THROW(draw_receiver_artefact_factors(std::nan(""), 7, 0), Error);
+
+  // Scaling: 0 turns each effect off, 3 is 3 times its level.
+  ReceiverArtefactFactors off;
+  for (std::size_t i = 0; i < ReceiverArtefactFactors::kNames.size(); ++i) off[i] = 0;
+  const RadarModelOptions d;
+  const RadarModelOptions z = scale_receiver_artefacts(d, off);
+  EXPECT_EQ(z.range_ripple_db, 0);
+  EXPECT_EQ(z.down_chirp_gain_db, 0);
+  EXPECT_EQ(z.streak_probability, 0);
+  EXPECT_LT(z.leakage_db, -300);
+  EXPECT_LT(z.range_sidelobe_db, -300);
+  EXPECT_LT(z.azimuth_sidelobe_db, -300);
+  EXPECT_LT(z.noise_floor_db, -300);
+  ReceiverArtefactFactors three;
+  for (std::size_t i = 0; i < ReceiverArtefactFactors::kNames.size(); ++i) three[i] = 3;
+  const RadarModelOptions t = scale_receiver_artefacts(d, three);
+  EXPECT_NEAR(t.leakage_db - d.leakage_db, 10 * std::log10(3.0), 1e-12);
+  EXPECT_NEAR(t.range_ripple_db, 3 * d.range_ripple_db, 1e-12);
+  EXPECT_NEAR(t.streak_probability, 3 * d.streak_probability, 1e-12);
+  three.leakage = -1;
+  EXPECT_THROW(scale_receiver_artefacts(d, three), Error);
+  // The simulator accepts what the scaling gives.
+  EXPECT_NO_THROW(RadarSimulator(world_with({}), sensor_parameters<RAS6>(), z, 1));
+}
+
 TEST(RadarModel, ScanMetadataLikeTheRealFrame) {
   const SensorParameters ras6 = sensor_parameters<RAS6>();
   RadarSimulator sim(world_with({}), ras6, quiet_options(), 1);

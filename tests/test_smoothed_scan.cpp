@@ -380,6 +380,77 @@ TYPED_TEST(SmoothedScanTest, EmaArithmetic) {
   EXPECT_EQ(map.blurred_image().cwiseAbs().maxCoeff(), Scalar(0));
 }
 
+// (S1') and (S9): a pixel no scan covered before takes the new scan's value; the map remembers
+// what was covered, through recentring, and reset() forgets it.
+TYPED_TEST(SmoothedScanTest, UnseenPixelsTakeTheScanAndCoverageIsRemembered) {
+  using Scalar = TypeParam;
+  auto A = blank_scan<Scalar>();
+  auto B = blank_scan<Scalar>();
+  fill_smooth(A, 0.3);
+  fill_smooth(B, 1.9);
+  drtr::Undistortion<Scalar> h(uniform_azimuths<Scalar>());
+  auto opt = small_options<Scalar>(60.0);
+  const double b = opt.beta_ema, reach = A.max_range_m;
+  const drtr::SE2<Scalar> I;
+  const drtr::SE2<Scalar> P = drtr::SE2<Scalar>::from_xytheta(Scalar(0), Scalar(15), Scalar(0));
+  auto reference = opt;
+  reference.fill_unseen = false;
+  drtr::SmoothedScan<Scalar> map(opt), ema(reference), only_a(opt), only_b(opt);
+  for (auto* m : {&map, &ema}) {
+    m->insert(A, h, I, kRangeRes, kOffset);
+    m->insert(B, h, P, kRangeRes, kOffset);
+  }
+  only_a.insert(A, h, I, kRangeRes, kOffset);
+  only_b.insert(B, h, P, kRangeRes, kOffset);
+  // M at a map point: the nearest pixel of the map's window.
+  auto value_at = [](const drtr::SmoothedScan<Scalar>& m, const Eigen::Vector2d& q) {
+    const auto g = m.window_grid();
+    const auto c = m.window_centre();
+    const double res = static_cast<double>(g.resolution);
+    const int i = static_cast<int>(std::lround(g.half - (q.x() - static_cast<double>(c[0])) / res));
+    const int j = static_cast<int>(std::lround(g.half + (q.y() - static_cast<double>(c[1])) / res));
+    return static_cast<double>(m.map_image()(i, j));
+  };
+  const Eigen::Vector2d origin_p(0.0, 15.0);
+  int only_b_points = 0, both_points = 0;
+  for (double x = -35; x <= 35; x += 1.3)
+    for (double y = -20; y <= 50; y += 1.3) {
+      const Eigen::Vector2d q(x, y);
+      const double da = q.norm(), db = (q - origin_p).norm();
+      const double mb = value_at(only_b, q), ma = value_at(only_a, q);
+      if (db < reach - 1 && da > reach + 1 && da > 5 && db > 5) {
+        ++only_b_points;
+        EXPECT_NEAR(value_at(map, q), mb, 10 * tol<Scalar>()) << "first sight at " << x << ", " << y;
+        EXPECT_NEAR(value_at(ema, q), b * mb, 10 * tol<Scalar>()) << "(S1) at " << x << ", " << y;
+      } else if (db < reach - 1 && da < reach - 1 && da > 5 && db > 5) {
+        ++both_points;
+        EXPECT_NEAR(value_at(map, q), (1 - b) * ma + b * mb, 10 * tol<Scalar>());
+      }
+      const Eigen::Matrix<Scalar, 2, 1> qs = q.cast<Scalar>();
+      if (da < reach - 0.3 || db < reach - 0.3) {
+        EXPECT_TRUE(map.covered(qs)) << x << ", " << y;
+      }
+      if (da > reach + 0.3 && db > reach + 0.3) {
+        EXPECT_FALSE(map.covered(qs)) << x << ", " << y;
+      }
+    }
+  EXPECT_GT(only_b_points, 20);
+  EXPECT_GT(both_points, 20);
+
+  // Recentring moves the flags with the content: 30 m on, A's disc is still covered.
+  using V2 = Eigen::Matrix<Scalar, 2, 1>;
+  const drtr::SE2<Scalar> far = drtr::SE2<Scalar>::from_xytheta(Scalar(0), Scalar(30), Scalar(0));
+  auto empty = blank_scan<Scalar>();
+  map.insert(empty, h, far, kRangeRes, kOffset);
+  ASSERT_NE(map.window_centre()[1], Scalar(0));
+  EXPECT_TRUE(map.covered(V2(Scalar(0), Scalar(-20))));   // A's disc
+  EXPECT_TRUE(map.covered(V2(Scalar(0), Scalar(60))));    // the new one
+  EXPECT_FALSE(map.covered(V2(Scalar(35), Scalar(-20))));  // none, inside the window
+  EXPECT_FALSE(map.covered(V2(Scalar(1000), Scalar(0))));  // outside the window
+  map.reset();
+  EXPECT_FALSE(map.covered(V2(Scalar(0), Scalar(0))));
+}
+
 // 4. Recentring: drive 60 m in steps (blank scans, so only decay and shifts act); content stays at
 // the same map points, exactly, and exposed pixels are 0.
 TYPED_TEST(SmoothedScanTest, RecentringKeepsContentAtMapPoints) {

@@ -35,7 +35,7 @@ void add_doppler_command(CLI::App& app, Context& context) {
       "code's). Flipping it flips the whole estimate (every shift sigma_n changes sign), so the\n"
       "mapping a recording needs is the one that gives vx > 0 on a scan taken driving forward at a\n"
       "few m/s. A (nearly) stationary scan cannot tell: the Boreas-RT RAS6 test frame gives\n"
-      "v = (+0.03, -0.22) m/s with +1 and (-0.03, +0.22) with -1, a forward speed below the\n"
+      "v = (+0.07, -0.21) m/s with +1 and (-0.07, +0.21) with -1, a forward speed below the\n"
       "single-frame noise (about 0.06 m/s per component).");
   cmd->add_option("SCAN", args->scan, "polar PNG scan (Boreas/Oxford convention)")->required();
   cmd->add_option("--sensor", args->sensor,
@@ -57,10 +57,14 @@ void add_doppler_command(CLI::App& app, Context& context) {
     if (!args->sensor.empty()) read.sensor = sensor_by_name(args->sensor);
     const ScanImagef raw = read_polar_png(args->scan, read);
     raw.validate(args->scan);
-    const PreprocessedScan<float> scan = preprocess_scan(raw);
+    DopplerTermOptions term_options;
+    const PreprocessOptions window = doppler_preprocess_options(
+        PreprocessOptions{}, raw.sensor, kDopplerWindowMarginM,
+        &term_options);  // (D8), as the odometry does
+    const PreprocessedScan<float> scan = preprocess_scan(raw, window);
     DopplerOptions doppler;
     doppler.up_chirp_sign = sign;
-    const DopplerTerm<float> term(scan, raw, doppler);
+    const DopplerTerm<float> term(scan, raw, doppler, term_options);
     if (!term.available())
       throw Error(ErrorCode::kInvalidArgument,
                   args->scan + ": no Doppler velocity from this scan: " + term.reason());

@@ -52,6 +52,9 @@ nlohmann::json number_or_null(bool valid, double value) {
   return valid && std::isfinite(value) ? nlohmann::json(value) : nlohmann::json(nullptr);
 }
 
+/// [m] frames that move less than this have no along-track ratio (D7) in the report.
+constexpr double kMinAlongTrackMotion = 0.1;
+
 /// Per-frame motion errors and drift of the processed frames the ground truth covers: the motion
 /// between consecutive covered frames, (T_gt_prev^-1 T_gt_k)^-1 (T_prev^-1 T_k), and the drift of
 /// section 6 over them, the estimate taken in the frame of the first covered one.
@@ -72,11 +75,22 @@ nlohmann::json evaluate(const SequenceGroundTruth& gt, const std::vector<std::si
   j["frames_covered"] = truth.size();
   if (truth.size() < 2) return j;
   nlohmann::json per_frame = nlohmann::json::array();
-  double sum_t2 = 0, sum_r2 = 0, max_t = 0, max_r = 0;
+  double sum_t2 = 0, sum_r2 = 0, max_t = 0, max_r = 0, sum_ratio = 0;
+  std::size_t ratios = 0;
   for (std::size_t k = 1; k < truth.size(); ++k) {
-    const SE2d e = (truth[k - 1].inverse() * truth[k]).inverse() * (estimate[k - 1].inverse() * estimate[k]);
+    const SE2d true_motion = truth[k - 1].inverse() * truth[k];
+    const SE2d estimated_motion = estimate[k - 1].inverse() * estimate[k];
+    const SE2d e = true_motion.inverse() * estimated_motion;
     const double et = e.translation().norm(), er = std::abs(e.angle()) * 180.0 / M_PI;
-    per_frame.push_back({{"time_us", covered_times[k]}, {"translation_error_m", et}, {"yaw_error_deg", er}});
+    const double ratio = along_track_ratio(true_motion, estimated_motion, kMinAlongTrackMotion);
+    if (std::isfinite(ratio)) {
+      sum_ratio += ratio;
+      ++ratios;
+    }
+    per_frame.push_back({{"time_us", covered_times[k]},
+                         {"translation_error_m", et},
+                         {"yaw_error_deg", er},
+                         {"along_track_ratio", number_or_null(true, ratio)}});
     sum_t2 += et * et;
     sum_r2 += er * er;
     max_t = std::max(max_t, et);
@@ -87,7 +101,9 @@ nlohmann::json evaluate(const SequenceGroundTruth& gt, const std::vector<std::si
   j["frame_error"] = {{"translation_rms_m", std::sqrt(sum_t2 / n)},
                       {"translation_max_m", max_t},
                       {"yaw_rms_deg", std::sqrt(sum_r2 / n)},
-                      {"yaw_max_deg", max_r}};
+                      {"yaw_max_deg", max_r},
+                      {"along_track_ratio_mean", number_or_null(ratios > 0, sum_ratio / ratios)},
+                      {"along_track_frames", ratios}};
   const SE2d first_inverse = estimate.front().inverse();
   for (SE2d& p : estimate) p = first_inverse * p;
   OdometryDriftOptions drift_options;

@@ -18,6 +18,7 @@
 #include "drtr/io/options_json.hpp"
 #include "drtr/io/sequence_writer.hpp"
 #include "drtr/sim/drive.hpp"
+#include "drtr/sim/receiver_artefacts.hpp"
 
 namespace drtr::cli {
 
@@ -38,6 +39,7 @@ struct SimulateArgs {
   double gyro_bias = 0.002;
   int compression = 1;
   int sub_rays = sim::RadarModelOptions{}.sub_rays;
+  double radiometry_variation = 0;
   std::string naming = "auto";
   std::string config;
   // the options given on the command line: they win over the config file
@@ -149,6 +151,12 @@ void add_simulate_command(CLI::App& app, Context& context) {
                   "on RAS6 as Boreas-RT, first-azimuth on RAS3 as the Warthog)")
       ->check(CLI::IsMember({"auto", "mid-scan", "first-azimuth"}))
       ->capture_default_str();
+  cmd->add_option("--radiometry-variation", a->radiometry_variation,
+                  "K in [0, 1]: each receiver artefact (noise floor, range ripple, leakage, chirp gain, "
+                  "range and azimuth sidelobes, streaks) at a factor drawn uniformly on [1-K, 1+2K] "
+                  "of its measured level, per seed and run; 0: the measured levels")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   add_config_option(*cmd, a->config);
   cmd->callback([a, &context] {
     CommandRequest request;
@@ -162,7 +170,10 @@ void add_simulate_command(CLI::App& app, Context& context) {
     ensure(config.simulation.radar.output_bits == 8, ErrorCode::kInvalidArgument,
            "simulation.radar.output_bits: drtr simulate writes 8-bit polar PNGs, so it must be 8, not " +
                std::to_string(config.simulation.radar.output_bits));
-    const sim::DriveOptions o = config.drive_options();
+    sim::DriveOptions o = config.drive_options();
+    const sim::ReceiverArtefactFactors artefacts =
+        sim::draw_receiver_artefact_factors(a->radiometry_variation, o.seed, o.run);
+    o.radar = sim::scale_receiver_artefacts(o.radar, artefacts);
     sim::OpenLoopDrive drive(o);
 
     BoreasSequenceWriter writer(a->out);
@@ -218,6 +229,10 @@ void add_simulate_command(CLI::App& app, Context& context) {
                         {"doppler", radar.doppler},
                         {"multipath", radar.multipath},
                         {"ground_strike", radar.ground_strike}};
+    nlohmann::json factors;
+    for (std::size_t i = 0; i < sim::ReceiverArtefactFactors::kNames.size(); ++i)
+      factors[sim::ReceiverArtefactFactors::kNames[i]] = artefacts[i];
+    j["radiometry"] = {{"variation", a->radiometry_variation}, {"factors", factors}};
     j["drive"] = {{"run", o.run},
                   {"start_us", o.start_us},
                   {"end_us", drive.end_us()},

@@ -27,6 +27,12 @@
 // Only relative poses enter (D1)-(D5), so the result does not depend on the frame the two
 // trajectories are given in, as long as each is consistent (usually the frame of its first pose).
 //
+// Along-track scale of one frame (a degenerate scene shortens the estimated motion along the
+// direction the scene does not constrain; the drift averages that with everything else):
+//   (D7) rho_k = t(T_est_{k-1}^-1 T_est_k) . u_k / |t(T_gt_{k-1}^-1 T_gt_k)|,
+//        u_k = t(T_gt_{k-1}^-1 T_gt_k) / |t(...)|   the true direction of motion of the frame,
+// the estimated motion projected on the true one over the true length (1: exact; 0.97: 3 % short).
+//
 // No segment at all (a trajectory shorter than the shortest length): `segments` is 0 and the
 // means are NaN (has_segments() says so); the same holds per length.
 #pragma once
@@ -166,6 +172,17 @@ OdometryDrift odometry_drift(const std::vector<SE2<Scalar>>& T_gt,
     result.rotation_deg_per_100m = 100.0 * kRadToDeg * sum_r / count;
   }
   return result;
+}
+
+/// (D7): the along-track ratio of one frame's estimated motion to its true motion. NaN when the
+/// true motion is shorter than `min_motion` [m] (standing still has no along-track direction).
+template <typename Scalar>
+double along_track_ratio(const SE2<Scalar>& true_motion, const SE2<Scalar>& estimated_motion,
+                         double min_motion = 1e-3) {
+  const Eigen::Vector2d t = true_motion.translation().template cast<double>();
+  const double length = t.norm();
+  if (!(length >= min_motion)) return std::numeric_limits<double>::quiet_NaN();
+  return estimated_motion.translation().template cast<double>().dot(t) / (length * length);
 }
 
 }  // namespace drtr

@@ -309,6 +309,8 @@ void for_each_field(V& v, DopplerTermOptions& o) {
   v.field("noise", o.noise, positive());
   v.field("window_azimuths", o.window_azimuths, interval(1, 15));
   v.field("window_bins", o.window_bins, interval(0, 64));
+  v.field("sum_min_range_m", o.sum_min_range_m, finite());  // < 0: the scan's window; the
+  v.field("sum_max_range_m", o.sum_max_range_m, finite());  // odometry sets both ((D8))
 }
 
 template <typename V>
@@ -336,11 +338,16 @@ void for_each_field(V& v, DirectRadarOdometryOptions& o) {
   v.field("map_radius_m", o.map_radius_m, finite());
   v.field("beta_ema", o.beta_ema, interval(0, 1, true, false));
   v.field("map_recentre_distance_m", o.map_recentre_distance_m, non_negative());
+  v.field("map_fill_unseen", o.map_fill_unseen);
+  v.field("mask_uncovered", o.mask_uncovered);
   v.field("use_doppler", o.use_doppler);
   v.field("doppler_beta", o.doppler_beta, non_negative());  // null: the sensor's doppler_kappa
   v.field("up_chirp_sign", o.up_chirp_sign, sign());
   v.field("constant_chirp_sign", o.constant_chirp_sign, sign());
   v.field("doppler_weight", o.doppler_weight, non_negative());
+  v.field("doppler_window_margin_m", o.doppler_window_margin_m, non_negative());
+  v.field("information_balance_ratio", o.information_balance_ratio, non_negative());
+  v.field("information_balance_power", o.information_balance_power, positive());
   v.field("doppler_hessian_step_mps", o.doppler_hessian_step_mps, positive());
   v.nested("doppler_term", o.doppler_term);
   v.nested("doppler_velocity", o.doppler_velocity);
@@ -621,6 +628,17 @@ void for_each_field(V& v, sim::RadarModelOptions& o) {
   v.field("streak_probability", o.streak_probability, interval(0, 1));
   v.field("streak_max_azimuths", o.streak_max_azimuths, at_least(1));
   v.field("streak_mean_db", o.streak_mean_db, finite());
+  v.field("range_ripple_db", o.range_ripple_db, non_negative());
+  v.field("range_ripple_bins", o.range_ripple_bins, positive());
+  v.field("leakage_db", o.leakage_db, finite());
+  v.field("leakage_peak_m", o.leakage_peak_m, finite());
+  v.field("leakage_decay_m", o.leakage_decay_m, positive());
+  v.field("leakage_up_chirp_db", o.leakage_up_chirp_db, finite());
+  v.field("range_sidelobe_db", o.range_sidelobe_db, finite());
+  v.field("range_sidelobe_bins", o.range_sidelobe_bins, positive());
+  v.field("saturation_db", o.saturation_db, finite());
+  v.field("azimuth_sidelobe_db", o.azimuth_sidelobe_db, finite());
+  v.field("azimuth_sidelobe_decay", o.azimuth_sidelobe_decay, interval(0, 1, false, true));
   v.field("output_bits", o.output_bits, one_of({0, 8, 16}));  // 0: the sensor's fft_bits
   v.field("output_units_per_db", o.output_units_per_db, positive());
   v.field("doppler", o.doppler);

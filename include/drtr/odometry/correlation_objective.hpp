@@ -80,6 +80,7 @@ class CorrelationObjective {
     range_.resize(scan.pixels.size());
     value_.resize(scan.pixels.size());
     weight_.clear();
+    mask_.clear();
     int previous_row = -1;
     for (std::size_t i = 0; i < scan.pixels.size(); ++i) {
       const auto& p = scan.pixels[i];
@@ -96,8 +97,27 @@ class CorrelationObjective {
   int azimuths() const { return static_cast<int>(row_begin_.size()) - 1; }
   std::size_t pixels() const { return range_.size(); }
   bool weighted() const { return !weight_.empty(); }
-  /// Back to w_p = 1 for every pixel.
+  /// Back to w_p = 1 for every pixel (the coverage mask stays).
   void clear_weights() { weight_.clear(); }
+  /// Forgets the coverage mask.
+  void clear_mask() { mask_.clear(); }
+  bool masked() const { return !mask_.empty(); }
+
+  /// A fixed mask on top of the weights: pixel p counts only if the map covered its position at
+  /// the state `h` was last set to (Map::covered, (S9) of smoothed_scan.hpp). Fixed for a solve,
+  /// so that no pixel enters or leaves the sum as the state moves.
+  template <typename Map>
+  void mask_uncovered(const Undistortion<Scalar>& h, const Map& map, const SE2<Scalar>& T_map_scan) {
+    check_rows(h);
+    mask_.assign(range_.size(), Scalar(1));
+    for (int n = 0; n < azimuths(); ++n) {
+      const auto& row = h.row(n);
+      const Vector2 e = T_map_scan.rotation_matrix() * row.direction;
+      const Vector2 o = T_map_scan * row.offset;
+      for (std::size_t i = row_begin_[n]; i < row_begin_[n + 1]; ++i)
+        if (!map.covered(Vector2(range_[i] * e + o))) mask_[i] = Scalar(0);
+    }
+  }
 
   /// (C4): w_p from the map and the state `h` was last set to, power >= 0.
   template <typename Map>
@@ -160,7 +180,9 @@ class CorrelationObjective {
   }
 
  private:
-  Scalar weight(std::size_t i) const { return weight_.empty() ? Scalar(1) : weight_[i]; }
+  Scalar weight(std::size_t i) const {
+    return (weight_.empty() ? Scalar(1) : weight_[i]) * (mask_.empty() ? Scalar(1) : mask_[i]);
+  }
 
   void check_rows(const Undistortion<Scalar>& h) const {
     ensure(h.azimuths() == azimuths(), ErrorCode::kInconsistent,
@@ -262,6 +284,7 @@ class CorrelationObjective {
   std::vector<Scalar> range_;           // [m] r_p
   std::vector<Scalar> value_;           // I_p
   std::vector<Scalar> weight_;          // w_p of (C4); empty: all 1
+  std::vector<Scalar> mask_;            // coverage mask (0 or 1); empty: all 1
 };
 
 }  // namespace drtr

@@ -37,6 +37,23 @@
 //                                                             (O1)        odometry_problem.hpp
 //      from x_{k-1} (0 when its speed < min_init_speed); on the first scan only J_D can be used,
 //      from the single-frame Doppler estimate;                           doppler_term.hpp
+//      (I1)-(I4) (free) information balance, when J_D is there: along a velocity direction where
+//      the direct term has little curvature (a corridor's walls: along them), its valley is flat
+//      and biased (the smoothed scan holds the walls as seen from where the radar was), so the
+//      solution gives that direction to the Doppler term:
+//        (I1) A_C = -d2J_C/dv2 at x (the yaw-rate coupling eliminated when it is a state),
+//             A_D = -lambda d2J_D/dv2 at v_D, the local maximum of lambda J_D from x;
+//        (I2) A_C e_i = mu_i A_D e_i, e_i^T A_D e_i = 1: mu_i the direct term's information along
+//             e_i relative to the Doppler term's (about 0.3 along a corridor, 1-3 elsewhere);
+//        (I3) in c = E^T A_D v the two terms' quadratic models meet at
+//             c_i = (mu_i c_C,i + c_D,i) / (mu_i + 1), which is x; weighting the direct term by
+//             g_i = mu_i mu_i^p / (mu_i^p + mu_0^p) instead of mu_i gives
+//             c_i = c_D,i + g_i (mu_i + 1) / (mu_i (g_i + 1)) (c_J,i - c_D,i);
+//             (a yaw-rate state then moves with v along J_C's model: J_D does not depend on it);
+//        (I4) g_i is the inverse mean squared error of an estimate of information mu_i whose bias
+//             grows as the valley flattens, b^2 = mu_0^p / mu_i^(p+1): mu_0 =
+//             information_balance_ratio, p = information_balance_power (measured on the project's
+//             worlds: README, "Degenerate scenes");
 //   4. degraded mode: when |v_k - v_{k-1}| > max_acceleration * scan period, re-solve with the
 //      robust weights (C4) from x_{k-1}; if the change is still too large the frame FAILS: it
 //      keeps the constant-velocity prediction x_{k-1} and is flagged, never silently accepted;
@@ -79,6 +96,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/Eigenvalues>
 
 #include <algorithm>
 #include <chrono>
@@ -136,6 +154,12 @@ struct DirectRadarOdometryOptions {
   double map_radius_m = -1.0;     ///< [m] < 0: 150, 80 on RAS3
   double beta_ema = 0.25;         ///< EMA weight of the new scan (DRT&R; the odometry code used 0.1)
   double map_recentre_distance_m = 20.0;  ///< [m] free: how far the window lags the radar
+  /// free: (S1') a map pixel never covered before takes the scan's value instead of beta_ema of
+  /// it (smoothed_scan.hpp); false: the reference's EMA everywhere.
+  bool map_fill_unseen = true;
+  /// free: the direct term leaves out the scan pixels whose predicted map position no earlier
+  /// scan covered ((S9) of smoothed_scan.hpp): they would pull the scan back onto the map.
+  bool mask_uncovered = true;
   // --- Doppler (U1), (O1)
   /// Use the Doppler term J_D (and the first scan's single-frame velocity) when chirps alternate.
   /// The range-Doppler correction of (U1) stays on either way: it is physics, not an estimator
@@ -146,6 +170,18 @@ struct DirectRadarOdometryOptions {
   double up_chirp_sign = 1.0;     ///< s_n on up-chirp rows: +1 devkit (default), -1 DRO code
   double constant_chirp_sign = 1.0;  ///< s_n of sensors without alternating chirps
   double doppler_weight = 1.0;    ///< lambda of (O1)
+  /// [m] free: (D8) of doppler_term.hpp, the Doppler term's window widened by this on both sides
+  /// for its interpolation, its sum over whole returns inside [min_range_m, max_range_m]; 0: the
+  /// reference's (every return cut at the window's edges, which pulls the term towards standing
+  /// still). Default 2.5 (shifts up to 20 m/s on a RAS6).
+  double doppler_window_margin_m = kDopplerWindowMarginM;
+  /// [-] free: mu_0 of the information balance (I1)-(I4): along a velocity direction where the
+  /// direct term's curvature is below mu_0 times the Doppler term's, the direct term's flat and
+  /// biased valley gives way to the Doppler term. 0: the fixed lambda of (O1) (the reference).
+  /// Default 1.
+  double information_balance_ratio = 1.0;
+  /// [-] free: p of (I3) (the bias of a flat valley taken to grow as mu^-(p+1)/2). Default 3.
+  double information_balance_power = 3.0;
   double doppler_hessian_step_mps = 0.05;  ///< [m/s] (O4)
   DopplerTermOptions doppler_term;         ///< GP length scales and noise of J_D
   DopplerVelocityOptions doppler_velocity; ///< first-scan single-frame estimate
@@ -331,6 +367,9 @@ struct OdometryFrame {
   unsigned flags = 0;            ///< FrameFlag bits
   SolverStatus solver_status = SolverStatus::kConverged;
   int iterations = 0;            ///< solver iterations (both solves in the degraded mode)
+  /// (I2) min_i mu_i: the direct term's information relative to the Doppler term's along the
+  /// velocity direction where it has least (NaN: not balanced, e.g. no Doppler term).
+  double direct_information_ratio = std::numeric_limits<double>::quiet_NaN();
   int pixels = 0;                ///< non-zero preprocessed pixels
   double objective = 0;          ///< J at the solution
   std::string message;           ///< why, for flagged frames
@@ -375,11 +414,16 @@ class DirectRadarOdometry {
     ensure(options.max_acceleration_mps2 > 0 && options.max_time_gap_factor > 1 &&
                options.min_init_speed_mps >= 0 && options.min_pixels >= 0 &&
                options.doppler_weight >= 0 && options.doppler_hessian_step_mps > 0 &&
-               options.degraded_power >= 0 && options.yaw_acceleration_noise >= 0,
+               options.degraded_power >= 0 && options.yaw_acceleration_noise >= 0 &&
+               options.doppler_window_margin_m >= 0 && options.information_balance_ratio >= 0 &&
+               options.information_balance_power > 0 &&
+               std::isfinite(options.information_balance_ratio) &&
+               std::isfinite(options.information_balance_power),
            ErrorCode::kInvalidArgument,
            "odometry options: max_acceleration > 0, max_time_gap_factor > 1, min_init_speed >= 0, "
            "min_pixels >= 0, doppler_weight >= 0, doppler_hessian_step > 0, degraded_power >= 0, "
-           "yaw_acceleration_noise >= 0");
+           "yaw_acceleration_noise >= 0, doppler_window_margin >= 0, information_balance_ratio >= 0 "
+           "and information_balance_power > 0 (finite)");
     options_.gradient_ascent.validate();
     options_.newton.validate();
     ensure(options.search_max_speed_mps > 0 && options.search_max_lateral_mps >= 0 &&
@@ -546,7 +590,11 @@ class DirectRadarOdometry {
     const bool doppler_wanted = options_.use_doppler && sensor_.alternating_chirp;
     std::optional<DopplerTerm<Scalar>> doppler;
     if (doppler_wanted) {
-      doppler.emplace(pre_, scan, doppler_options_, options_.doppler_term);
+      DopplerTermOptions term_options = options_.doppler_term;
+      const PreprocessOptions wide = doppler_preprocess_options(
+          preprocess_options_, sensor_, options_.doppler_window_margin_m, &term_options);
+      preprocess_scan(cast_scan(scan), wide, pre_doppler_);
+      doppler.emplace(pre_doppler_, scan, doppler_options_, term_options);
       if (!doppler->available()) {
         frame.flags |= kDopplerOff;
         add_message(frame, "Doppler term off: " + doppler->reason());
@@ -604,6 +652,11 @@ class DirectRadarOdometry {
           *h, objective_, &map_, T_map_start_s, doppler ? &*doppler : nullptr,
           options_.doppler_weight, options_.doppler_hessian_step_mps);
       objective_.clear_weights();
+      objective_.clear_mask();
+      if (options_.mask_uncovered) {
+        h->set_state(to_v(x0), static_cast<Scalar>(x0[2]));
+        objective_.mask_uncovered(*h, map_, T_map_start_s);
+      }
       SolverSummary summary = run_solver(problem, x0);
       frame.iterations += summary.iterations;
       frame.solver_status = summary.status;
@@ -642,6 +695,8 @@ class DirectRadarOdometry {
       } else {
         x = summary.x;
         solved = true;
+        if (doppler && doppler->available())
+          x = balance_information(*h, T_map_start_s, *doppler, x, &frame);
       }
       frame.objective = summary.value;
     }
@@ -1099,6 +1154,7 @@ class DirectRadarOdometry {
     m.radius_m = resolved.map_radius_m;
     m.beta_ema = o.beta_ema;
     m.recentre_distance_m = o.map_recentre_distance_m;
+    m.fill_unseen = o.map_fill_unseen;
     return m;
   }
 
@@ -1115,6 +1171,60 @@ class DirectRadarOdometry {
     b.initial_drift_sigma = o.gyro_bias_drift_sigma;
     b.drift_walk = o.gyro_bias_drift_walk;
     return b;
+  }
+
+  // (I1)-(I4): the velocity with each direction weighted by the information of the two terms;
+  // x unchanged when the balance is off, the Doppler curvature is not negative definite or its
+  // local maximum lies far from x.
+  Eigen::Vector3d balance_information(Undistortion<Scalar>& h, const SE2<Scalar>& T_map_start_s,
+                                      const DopplerTerm<Scalar>& doppler, const Eigen::Vector3d& x,
+                                      OdometryFrame* frame) {
+    const double mu0 = options_.information_balance_ratio;
+    if (!(mu0 > 0) || options_.doppler_weight <= 0) return x;
+    OdometryProblem<Scalar, SmoothedScan<Scalar>> direct(h, objective_, &map_, T_map_start_s,
+                                                        nullptr, 0.0);
+    OdometryProblem<Scalar, SmoothedScan<Scalar>> alone(h, objective_, nullptr, T_map_start_s,
+                                                       &doppler, options_.doppler_weight,
+                                                       options_.doppler_hessian_step_mps, true);
+    // (I1)
+    const Eigen::Matrix3d Hc = -direct.smooth_model(x).hessian;
+    Eigen::Matrix2d Ac = Hc.topLeftCorner<2, 2>();
+    if (direct.dimension() == 3 && Hc(2, 2) > 0)
+      Ac -= Hc.topRightCorner<2, 1>() * Hc.bottomLeftCorner<1, 2>() / Hc(2, 2);
+    const SolverSummary ds = solve_newton(alone, x, options_.newton);
+    const Eigen::Vector2d vJ = x.head<2>(), vD = ds.x.head<2>();
+    if (ds.status == SolverStatus::kNumericalFailure || (vD - vJ).norm() > 0.2 + 0.1 * vJ.norm())
+      return x;
+    const Eigen::Matrix3d Hd = -alone.smooth_model(ds.x).hessian;
+    const Eigen::Matrix2d Ad = Hd.topLeftCorner<2, 2>();
+    if (!Ac.allFinite() || !Ad.allFinite() ||
+        Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(Ad).eigenvalues().minCoeff() <= 0)
+      return x;
+    // (I2)
+    const Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::Matrix2d> ge(Ac, Ad);
+    const Eigen::Vector2d mu = ge.eigenvalues();
+    const Eigen::Matrix2d to_c = ge.eigenvectors().transpose() * Ad;  // c = E^T A_D v
+    const Eigen::Vector2d cJ = to_c * vJ, cD = to_c * vD;
+    // (I3)
+    const double p = options_.information_balance_power;
+    Eigen::Vector2d c = cJ;
+    for (int i = 0; i < 2; ++i) {
+      if (!(mu[i] > 0)) {
+        c[i] = cD[i];  // the direct term knows nothing along e_i
+        continue;
+      }
+      const double mp = std::pow(mu[i], p);
+      const double g = mu[i] * mp / (mp + std::pow(mu0, p));
+      c[i] = cD[i] + g * (mu[i] + 1) / (mu[i] * (g + 1)) * (cJ[i] - cD[i]);
+    }
+    frame->direct_information_ratio = std::max(0.0, mu.minCoeff());
+    Eigen::Vector3d out = x;
+    out.head<2>() = to_c.inverse() * c;
+    // A yaw-rate state follows the velocity along the direct term's quadratic model (J_D does not
+    // depend on it): w = w_x - (A_wv / A_ww) (v - v_x).
+    if (direct.dimension() == 3 && Hc(2, 2) > 0)
+      out[2] = x[2] - Hc.bottomLeftCorner<1, 2>().dot(out.head<2>() - vJ) / Hc(2, 2);
+    return out.allFinite() ? out : x;
   }
 
   template <typename Problem>
@@ -1241,6 +1351,7 @@ class DirectRadarOdometry {
   GyroBiasEstimator bias_;
   ScanImage<Scalar> converted_;  // the scan in Scalar when it comes in another type
   PreprocessedScan<Scalar> pre_;
+  PreprocessedScan<Scalar> pre_doppler_;  // (D8) over the widened window
   CorrelationObjective<Scalar> objective_;
   Previous previous_;
   std::vector<Eigen::Vector2d> recent_velocity_;  // step 6

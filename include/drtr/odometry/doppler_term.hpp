@@ -49,6 +49,16 @@
 // the best coarse cells; then J_D(v) itself (D6) is maximised locally from there by normalised
 // gradient ascent with step halving (the DRO solver of section 2).
 //
+// Window edges (D8). A return that straddles the edge of the range window (a wall crossing the
+// 4 m circle beside the vehicle) is cut in both chirps at the same measured range, but its two
+// copies lie 2 beta u apart: the one shifted inwards loses more. Comparing the cut copies pulls
+// every such row's shift towards 0, both chirps the same way, so the whole term is drawn towards
+// standing still (-2.8 % at 10 m/s between two plain walls 4 m either side, -0.2 % with (D8)).
+// With (D8) the scan is preprocessed over the window widened by a margin that holds the largest
+// shift (doppler_preprocess_options), G (D2) is built from all of it, and the sum (D4) takes
+// whole returns (runs of consecutive non-zero bins of a row) whose peak lies in the window
+// [sum_min_range_m, sum_max_range_m]: each return it uses has both copies complete.
+//
 // Cost. Construction: the two filters of (D2), (window_azimuths + 1) rows x (2 window_bins + 1)
 // taps each, over the range window of every row (4 x 17 taps on 400 x 1500 RAS6 pixels).
 // evaluate(): one Hermite lookup per non-zero pixel, no allocation, const (thread-safe).
@@ -89,7 +99,40 @@ struct DopplerTermOptions {
   /// (2 length scales: kernel weight exp(-2) = 0.14 at the edge; the solved weights are far
   /// smaller there).
   int window_bins = 8;
+  /// [m] (D8) the sum (D4) takes the pixels of row n whose centre range lies in [sum_min_range_m,
+  /// sum_max_range_m], while the interpolation G (D2) uses every pixel of the preprocessed scan.
+  /// Negative: the scan's own window (the default). With a scan preprocessed over a window wider
+  /// than this by the largest Doppler shift, no return that the sum uses is cut by the window's
+  /// edge in one chirp and not in the other (see (D8) in the header comment).
+  double sum_min_range_m = -1.0;
+  double sum_max_range_m = -1.0;
 };
+
+/// [m] (D8) the default margin: 2 beta 20 m/s (2.02 m on a RAS6) plus the interpolation's window
+/// and the preprocessing blur (12 bins, 0.53 m).
+inline constexpr double kDopplerWindowMarginM = 2.5;
+
+/// (D8) The preprocessing for the Doppler term of a scan whose odometry window is that of `base`
+/// (min_range_m / max_range_m < 0: the sensor's): the window widened by margin_m [m] on both
+/// sides (not below 0), and in *term the sum's window set to the unwidened one (margin 0: `base`
+/// and *term unchanged, the reference). margin_m >= 0;
+/// 2 beta v_max plus the interpolation's reach holds every shift up to v_max (2.5 m: 20 m/s on a
+/// RAS6).
+inline PreprocessOptions doppler_preprocess_options(const PreprocessOptions& base,
+                                                    const SensorParameters& sensor,
+                                                    double margin_m, DopplerTermOptions* term) {
+  ensure(std::isfinite(margin_m) && margin_m >= 0, ErrorCode::kInvalidArgument,
+         "doppler window margin must be finite and >= 0");
+  if (margin_m == 0) return base;  // the reference: the odometry's window, returns cut at its edges
+  const double lo = base.min_range_m < 0 ? sensor.min_range : base.min_range_m;
+  const double hi = base.max_range_m < 0 ? sensor.max_range : base.max_range_m;
+  PreprocessOptions wide = base;
+  wide.min_range_m = std::max(0.0, lo - margin_m);
+  wide.max_range_m = hi + margin_m;
+  term->sum_min_range_m = lo;
+  term->sum_max_range_m = hi;
+  return wide;
+}
 
 /// The Doppler term (D4) of one scan; see the header comment.
 template <typename Scalar>
@@ -159,15 +202,39 @@ class DopplerTerm {
       shift_per_velocity_[n] = static_cast<Scalar>(
           2.0 * chirp_sign(raw.sensor, raw.up_chirp[n] != 0, doppler) * beta_ / range_resolution_);
 
-    // The non-zero pixels, grouped by row.
+    // The non-zero pixels of the sum (D8), grouped by row.
+    const double sum_lo = options.sum_min_range_m >= 0 ? options.sum_min_range_m : -1e300;
+    const double sum_hi = options.sum_max_range_m >= 0 ? options.sum_max_range_m : 1e300;
+    // A return (a run of consecutive non-zero bins of a row) enters whole, by the range of its
+    // peak, so that no return the sum uses is cut on one side.
+    std::vector<char> keep(scan.pixels.size(), 1);
+    if (options.sum_min_range_m >= 0 || options.sum_max_range_m >= 0) {
+      std::size_t a = 0;
+      while (a < scan.pixels.size()) {
+        std::size_t b = a + 1, peak = a;
+        while (b < scan.pixels.size() && scan.pixels[b].row == scan.pixels[a].row &&
+               scan.pixels[b].bin == scan.pixels[b - 1].bin + 1) {
+          if (scan.pixels[b].value > scan.pixels[peak].value) peak = b;
+          ++b;
+        }
+        const double r = raw.sensor.range_of_bin(static_cast<double>(scan.pixels[peak].bin));
+        const char in = r >= sum_lo && r <= sum_hi;
+        std::fill(keep.begin() + static_cast<std::ptrdiff_t>(a),
+                  keep.begin() + static_cast<std::ptrdiff_t>(b), in);
+        a = b;
+      }
+    }
     row_start_.assign(static_cast<std::size_t>(rows) + 1, 0);
-    for (const auto& p : scan.pixels) ++row_start_[static_cast<std::size_t>(p.row) + 1];
+    for (std::size_t i = 0; i < scan.pixels.size(); ++i)
+      if (keep[i]) ++row_start_[static_cast<std::size_t>(scan.pixels[i].row) + 1];
     for (int n = 0; n < rows; ++n) row_start_[n + 1] += row_start_[n];
-    pixel_bin_.resize(scan.pixels.size());
-    pixel_value_.resize(scan.pixels.size());
+    pixel_bin_.resize(static_cast<std::size_t>(row_start_[rows]));
+    pixel_value_.resize(pixel_bin_.size());
     {
       std::vector<int> fill(row_start_.begin(), row_start_.end() - 1);
-      for (const auto& p : scan.pixels) {
+      for (std::size_t i = 0; i < scan.pixels.size(); ++i) {
+        if (!keep[i]) continue;
+        const auto& p = scan.pixels[i];
         const int k = fill[static_cast<std::size_t>(p.row)]++;
         pixel_bin_[k] = p.bin;
         pixel_value_[k] = p.value;
@@ -337,6 +404,12 @@ class DopplerTerm {
     ensure(o.window_bins >= 0 && o.window_bins <= 64, ErrorCode::kInvalidArgument,
            "doppler term: window_bins must be in [0, 64] (got " + std::to_string(o.window_bins) +
                ")");
+    ensure(std::isfinite(o.sum_min_range_m) && std::isfinite(o.sum_max_range_m) &&
+               (o.sum_min_range_m < 0 || o.sum_max_range_m < 0 ||
+                o.sum_min_range_m < o.sum_max_range_m),
+           ErrorCode::kInvalidArgument,
+           "doppler term: sum_min_range_m and sum_max_range_m must be finite, and the minimum "
+           "below the maximum when both are set");
   }
 
   // The other-chirp row offsets: odd a with |a| <= window_azimuths.

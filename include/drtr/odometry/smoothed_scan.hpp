@@ -54,6 +54,15 @@
 //        the window when col_k = last_bin); a row's term is 0 when its col_k is outside
 //        [first_bin, last_bin] or r + s_k > max_range_m.
 //
+// Coverage. The map remembers which pixels any inserted scan covered: (S9) after an insert, every
+// pixel within max_range_m of the scan's first or last azimuth position (the union of the two
+// discs; the lens they miss between them is under 1 cm wide at 70 m and 3 m apart) is seen.
+// covered(p) reads that flag. With fill_unseen, (S1') replaces (S1) on pixels not yet seen:
+//   (S1') M_k = I_k     where no earlier scan covered the pixel.
+// The odometry masks the scan pixels whose predicted map position is not covered (a scan pixel
+// beyond the map's front edge finds nothing there, and moving the scan back would find the wall
+// it belongs to: the same pull towards less motion as the ramp).
+//
 // Sampling (the solver's hot path; inline, no allocation, no throw):
 //   (S6) sample: Mbar bilinear at p and the exact derivative of that bilinear interpolant [1/m].
 //   (S7) sample_smooth: gradient = bilinear interpolation of the central-difference images
@@ -111,6 +120,12 @@ struct SmoothedScanOptions {
   /// [m] >= 0 and < radius_m: the window is recentred when the scan origin is farther than this
   /// from its centre. Default 20.
   double recentre_distance_m = 20.0;
+  /// (S1') a pixel the map has never covered takes the new scan's value, M = I (weight 1), instead
+  /// of beta_ema I: without it a region ramps up over about 1 / beta_ema scans after it comes into
+  /// range, and the dim front edge of the map pulls every scan back along uniform walls (a
+  /// corridor drive 1.6 % short without Doppler at beta 0.25, 5.7 % at 0.1). false: the
+  /// reference's (S1). Default true.
+  bool fill_unseen = true;
 };
 
 namespace detail {
@@ -273,6 +288,9 @@ class ScanToWindow {
     return (Scalar(1) - f) * row_value(row0, col + shift_[n]) + f * row_value(row1, col + shift_[n + 1]);
   }
 
+  /// [m] the farthest range converted (the scan's max_range_m).
+  Scalar max_range() const { return max_range_; }
+
   /// (S4) along one row: the row read at fractional bin col, 0 outside the window (and beyond
   /// max_range_m).
   Scalar row_value(const Scalar* row, Scalar col) const {
@@ -368,6 +386,7 @@ class SmoothedScan {
     const std::size_t n = static_cast<std::size_t>(stride_) * static_cast<std::size_t>(stride_);
     map_.assign(n, Scalar(0));
     blur_.assign(n, Scalar(0));
+    seen_.assign(n, 0);
     tiles_ = (size_ + kTile - 1) / kTile;
     tile_mask_.assign(static_cast<std::size_t>(tiles_) * static_cast<std::size_t>(tiles_), 0);
     refresh_mask_.assign(tile_mask_.size(), 0);
@@ -386,6 +405,7 @@ class SmoothedScan {
   void reset() {
     if (content_.valid()) clear_box(content_);
     content_ = Box{};
+    clear_seen();
     scale_ = Scalar(1);
     inserted_ = 0;
     centre_i_ = 0;
@@ -425,6 +445,7 @@ class SmoothedScan {
     if (restart) {
       if (content_.valid()) clear_box(content_);
       content_ = Box{};
+      clear_seen();
       scale_ = Scalar(1);
     } else {
       if (scale_ < Scalar(1e-12)) renormalise();
@@ -433,9 +454,26 @@ class SmoothedScan {
     }
 
     mark_tiles();
-    convert_tiles(weight);
+    convert_tiles(weight, options_.fill_unseen ? Scalar(1) / scale_ : weight);
     ++inserted_;
     content_ = content_.united(refresh_blur());
+    // (S9)
+    const Scalar reach = context_.max_range();
+    mark_seen(origin, reach);
+    mark_seen(T_map_scan * h.row(h.azimuths() - 1).offset, reach);
+  }
+
+  /// (S9) Whether an inserted scan covered map point p [m] (false outside the window).
+  bool covered(const Vector2& p_map) const {
+    const Scalar fi = Scalar(half_) - (p_map[0] - centre_x_) * inv_res_;
+    const Scalar fj = Scalar(half_) + (p_map[1] - centre_y_) * inv_res_;
+    const Scalar last = Scalar(size_ - 1);
+    if (!(fi >= Scalar(-0.5) && fi < last + Scalar(0.5) && fj >= Scalar(-0.5) &&
+          fj < last + Scalar(0.5)))
+      return false;
+    const int i = static_cast<int>(std::floor(fi + Scalar(0.5)));
+    const int j = static_cast<int>(std::floor(fj + Scalar(0.5)));
+    return seen_[index(i, j)] != 0;
   }
 
   /// (S6) Mbar at map point p [m], bilinear; gradient: its exact derivative d Mbar / d p [1/m].
@@ -674,6 +712,34 @@ class SmoothedScan {
     return out;
   }
 
+  // (S9): flags the pixels within `reach` of `centre` as seen.
+  void mark_seen(const Vector2& centre, Scalar reach) {
+    const Scalar ci = Scalar(half_) - (centre[0] - centre_x_) * inv_res_;
+    const Scalar cj = Scalar(half_) + (centre[1] - centre_y_) * inv_res_;
+    const Scalar rp = reach * inv_res_;
+    const int i0 = std::max(0, static_cast<int>(std::ceil(ci - rp)));
+    const int i1 = std::min(size_ - 1, static_cast<int>(std::floor(ci + rp)));
+    for (int i = i0; i <= i1; ++i) {
+      const Scalar di = Scalar(i) - ci;
+      const Scalar w = std::sqrt(std::max(Scalar(0), rp * rp - di * di));
+      const int j0 = std::max(0, static_cast<int>(std::ceil(cj - w)));
+      const int j1 = std::min(size_ - 1, static_cast<int>(std::floor(cj + w)));
+      if (j0 > j1) continue;
+      std::fill_n(seen_.begin() + static_cast<std::ptrdiff_t>(index(i, j0)), j1 - j0 + 1,
+                  std::uint8_t(1));
+      seen_box_ = seen_box_.united(Box{i, i, j0, j1});
+    }
+  }
+
+  void clear_seen() {
+    if (!seen_box_.valid()) return;
+    const std::size_t len = static_cast<std::size_t>(seen_box_.j1 - seen_box_.j0 + 1);
+    for (int i = seen_box_.i0; i <= seen_box_.i1; ++i)
+      std::fill_n(seen_.begin() + static_cast<std::ptrdiff_t>(index(i, seen_box_.j0)), len,
+                  std::uint8_t(0));
+    seen_box_ = Box{};
+  }
+
   void clear_box(const Box& box) {
     const std::size_t len = static_cast<std::size_t>(box.j1 - box.j0 + 1);
     for (int i = box.i0; i <= box.i1; ++i) {
@@ -709,6 +775,8 @@ class SmoothedScan {
     centre_i_ = new_i;
     centre_j_ = new_j;
     update_centre();
+    shift_seen(static_cast<int>(std::clamp<long long>(ddi, -size_, size_)),
+               static_cast<int>(std::clamp<long long>(ddj, -size_, size_)));
     if (!content_.valid()) return;
     if (std::llabs(ddi) >= size_ || std::llabs(ddj) >= size_) {
       clear_box(content_);
@@ -751,6 +819,37 @@ class SmoothedScan {
       }
     }
     content_ = new_box;
+  }
+
+  // The seen flags follow a recentring: new pixel (i, j) = old pixel (i + di, j + dj).
+  void shift_seen(int di, int dj) {
+    if (!seen_box_.valid()) return;
+    const Box old_box = seen_box_;
+    const Box new_box = old_box.shifted(di, dj).clipped(size_);
+    std::vector<std::uint8_t>& f = seen_;
+    if (new_box.valid()) {
+      const std::size_t len = static_cast<std::size_t>(new_box.j1 - new_box.j0 + 1);
+      auto move_row = [&](int i) {
+        std::memmove(f.data() + index(i, new_box.j0), f.data() + index(i + di, new_box.j0 + dj), len);
+      };
+      if (di >= 0) {
+        for (int i = new_box.i0; i <= new_box.i1; ++i) move_row(i);
+      } else {
+        for (int i = new_box.i1; i >= new_box.i0; --i) move_row(i);
+      }
+    }
+    auto zero = [&](int i, int j0, int j1) {
+      if (j0 <= j1) std::fill_n(f.begin() + static_cast<std::ptrdiff_t>(index(i, j0)), j1 - j0 + 1, 0);
+    };
+    for (int i = old_box.i0; i <= old_box.i1; ++i) {
+      if (new_box.valid() && i >= new_box.i0 && i <= new_box.i1) {
+        zero(i, old_box.j0, std::min(old_box.j1, new_box.j0 - 1));
+        zero(i, std::max(old_box.j0, new_box.j1 + 1), old_box.j1);
+      } else {
+        zero(i, old_box.j0, old_box.j1);
+      }
+    }
+    seen_box_ = new_box;
   }
 
   // (S8): flags the tiles that the bounding box of an occupied (row cell, bin block) touches.
@@ -819,7 +918,8 @@ class SmoothedScan {
   }
 
   // (S3), (S4) on the marked tiles, U += weight I_cart (S2); lists the tiles that changed.
-  void convert_tiles(Scalar weight) {
+  // (S2) with weight `weight` on seen pixels and `fresh` on the others ((S1'): 1 / s).
+  void convert_tiles(Scalar weight, Scalar fresh) {
     changed_tiles_.clear();
     if (!tile_box_.valid()) return;
     const detail::ScanToWindow<Scalar>& ctx = context_;
@@ -844,6 +944,7 @@ class SmoothedScan {
         for (int i = i_begin; i < i_end; ++i) {
           int n = row_start;
           Scalar* u = map_.data() + index(i, 0);
+          const std::uint8_t* seen = seen_.data() + index(i, 0);
           for (int j = j_begin; j < j_end; ++j) {
             ctx.scan_point(i, j, qx, qy);
             const Scalar value = ctx.value_at(qx, qy, n);
@@ -852,8 +953,13 @@ class SmoothedScan {
               if (first_row) previous_start = n;
               first_row = false;
             }
-            u[j] += weight * value;  // (S2); adding 0 leaves U as it was
-            any = any || value != Scalar(0);
+            if (seen[j]) {
+              u[j] += weight * value;  // (S2); adding 0 leaves U as it was
+              any = any || value != Scalar(0);
+            } else {
+              any = any || value != Scalar(0) || u[j] != Scalar(0);
+              u[j] = fresh * value;  // (S1')
+            }
           }
         }
         if (any) changed_tiles_.push_back(ti * tiles_ + tj);
@@ -926,6 +1032,8 @@ class SmoothedScan {
   Scalar res_ = 1, inv_res_ = 1;
   std::vector<Scalar> map_;   // U of (S2), padded by one zero pixel
   std::vector<Scalar> blur_;  // Ubar of (S2), padded by one zero pixel
+  std::vector<std::uint8_t> seen_;  // (S9) pixels an inserted scan covered, same layout
+  Box seen_box_;                     // where seen_ may be non-zero
   Scalar scale_ = 1;          // s of (S2)
   int inserted_ = 0;
   long long centre_i_ = 0, centre_j_ = 0;  // lattice indices of the window centre

@@ -186,6 +186,62 @@ struct RadarModelOptions {
   /// Default 13 (calibrated).
   double streak_mean_db = 13.0;
 
+  // --- receiver artefacts (M9): what does not move with the scene ---
+  // Each is a fixed function of the range bin or of the row's own returns. The defaults are
+  // measured on the real RAS6 frame of shared/data/navtech, nearly standing still, against a
+  // near-stationary simulated scan of the structured world: the median over azimuths of each bin
+  // (what all rows share: ripple, leakage), the means of up- and down-chirp rows per range band
+  // (chirp gain), the mean row around the returns above 130 counts in 4-70 m (skirts) and the
+  // same-chirp rows 2 away from them (azimuth sidelobes). A level below -300 dB (or 0) turns an
+  // effect off; receiver_artefacts.hpp scales them all (--radiometry-variation).
+  /// [dB] standard deviation of the receiver's gain ripple over range: a fixed function of the
+  /// bin (value noise, knots every range_ripple_bins), the same in every row of every scan of one
+  /// radar (the IF chain and FFT window), multiplying everything in the bin. Default 0.2
+  /// (measured: the 2 m high-passed median-over-azimuths profile has a std of 1.0 count on the
+  /// real frame, 0.73 on the simulator without it; 0.5 dB per count; the sidelobes below add
+  /// their own).
+  double range_ripple_db = 0.2;
+  /// [bins] knot spacing of that ripple. Default 6.
+  double range_ripple_bins = 6.0;
+  /// [dB] peak power of the transmitter leakage, at leakage_peak_m, above output zero: the
+  /// direct path inside the radar, at a fixed near range in every row. Default 43 (measured: the
+  /// real frame's median profile is 88-91 counts at 0.4-0.6 m).
+  double leakage_db = 43.0;
+  /// [m] range of the leakage peak. Default 0.5.
+  double leakage_peak_m = 0.5;
+  /// [m] e-folding range of the leakage beyond its peak (power exp(-(r - r_peak) / this)).
+  /// Default 0.22 (measured: 64 counts at 1.1 m, 50 at 1.6 m).
+  double leakage_decay_m = 0.22;
+  /// [dB] extra leakage on up-chirp rows (the real frame's up rows are 5-10 dB brighter than its
+  /// down rows at 0.9-2.2 m). Default 6.
+  double leakage_up_chirp_db = 6.0;
+  /// [dB] saturation skirts: the power of a return above the receiver's saturation level,
+  /// max(0, P(m) - P_sat), spreads along its row as s(k) = 10^(this / 10) exp(-|k| /
+  /// range_sidelobe_bins), k != 0 the distance in bins (the skirt follows the return, Doppler
+  /// shift included). Default -55. Measured: around the real frame's returns above 130 counts
+  /// the row stays 32 counts above the median profile 30 bins away and 20 counts 80 bins away;
+  /// the simulator without skirts gives 19 and 4 (27 and 12 with the azimuth sidelobes). -35 dB
+  /// reproduces the real skirt but lifts the simulated median profile at 20 m by 14 counts: the
+  /// simulated structured world has 4 times as many returns above 130 counts as the real frame.
+  /// -55 keeps the calibration of tests/test_sim_radar.cpp (RadarCalibration) within its 20 % and
+  /// gives 28 and 12; the variation's 3 times is -50.
+  double range_sidelobe_db = -55.0;
+  /// [dB] saturation level P_sat of the skirts, in output dB. Default 64 (128 counts: the real
+  /// frame's strong returns are 130-160).
+  double saturation_db = 64.0;
+  /// [bins] decay length of the range sidelobes. Default 40.
+  double range_sidelobe_bins = 40.0;
+  /// [dB] azimuth sidelobes, measured with each row's own chirp: row n receives 10^(this / 10)
+  /// rho^(k-1) of the power of the same-chirp rows n +- 2k (n +- k without alternating chirps),
+  /// k = 1..4, rho = azimuth_sidelobe_decay. Default -25. Measured: the same-chirp rows 2 away
+  /// from the real frame's strong returns are 70 counts above the median profile against 91 at
+  /// the return; the simulator's beam alone gives 57 against 96, -22 dB gives 65 against 88 but
+  /// widens the runs above threshold past the calibration (their 90th percentile 24 % above the
+  /// real frame's), -25 dB 63 against 89 within it (+18 %).
+  double azimuth_sidelobe_db = -25.0;
+  /// [-] decay rho per same-chirp row of the azimuth sidelobes, in [0, 1). Default 0.5.
+  double azimuth_sidelobe_decay = 0.5;
+
   // --- output (M8) ---
   /// [bits] output bit width, 8 (0..255) or 16 (0..65535); 0 takes the sensor's fft_bits (RAS6
   /// 8, RAS3 16). Default 0.
@@ -530,7 +586,6 @@ class RadarSimulator {
     for (double& w : slab_weight_) w /= weight_sum;
     add_glints();
     build_psf();
-    power_row_.resize(sensor_.bins);
     noise_profile_.resize(sensor_.bins);
     grid_.build(world_, 4.0);
     wall_stamp_.assign(world_.walls.size(), 0);
@@ -551,6 +606,7 @@ class RadarSimulator {
     const double t2 = options_.wall_transmission * options_.wall_transmission;
     for (int m = 0; m < sensor_.bins; ++m)
       noise_profile_[m] = static_cast<float>(floor_clutter(sensor_.range_of_bin(m)));
+    build_receiver_artefacts();
     max_wall_depth_ = t2 <= 0 ? 1
                       : t2 >= 1
                           ? 64
@@ -634,11 +690,19 @@ class RadarSimulator {
     }
     build_scatterer_buckets(states);
 
+    scan_power_.resize(static_cast<std::size_t>(n_az) * n_bins);
     for (int n = 0; n < n_az; ++n) {
       const double alpha = 2.0 * M_PI * scan.encoder[n] / sensor_.encoder_size;
       simulate_azimuth(states[n], alpha, chirp_sign(scan.up_chirp[n] != 0), gain_[n], streak_[n],
-                       &rng, scan.intensity.row(n).data());
+                       &rng, power_of_row(n));
     }
+    add_receiver_artefacts(scan);
+    // value = units * 10 log10(P) = units * (10 log10 2) log2(P), rounded and saturated.
+    const double units = options_.output_units_per_db * static_cast<double>(1u << (bits_ - 8));
+    const float k = static_cast<float>(units * 3.0102999566398120);
+    const float top = static_cast<float>((1u << bits_) - 1u);
+    for (int n = 0; n < n_az; ++n)
+      detail::quantise_log(power_of_row(n), scan.intensity.row(n).data(), n_bins, k, top);
     return scan;
   }
 
@@ -689,6 +753,12 @@ class RadarSimulator {
          "multipath_gain must be >= 0 and mount_height > 0");
     need(o.azimuth_time_jitter_us >= 0 && o.max_range >= 0,
          "azimuth_time_jitter_us and max_range must be >= 0");
+    need(o.range_ripple_db >= 0 && o.range_ripple_bins > 0 && o.leakage_decay_m > 0 &&
+             o.range_sidelobe_bins > 0 && o.azimuth_sidelobe_decay >= 0 &&
+             o.azimuth_sidelobe_decay < 1 && std::isfinite(o.leakage_db) && std::isfinite(o.saturation_db) &&
+             std::isfinite(o.leakage_peak_m) && std::isfinite(o.leakage_up_chirp_db),
+         "receiver artefacts: range_ripple_db >= 0, range_ripple_bins, leakage_decay_m and "
+         "range_sidelobe_bins > 0, azimuth_sidelobe_decay in [0, 1), leakage levels finite");
     need(sensor_.azimuths > 0 && sensor_.bins > 0 && sensor_.rotation_hz > 0 &&
              sensor_.range_resolution > 0 && sensor_.encoder_size > 0,
          "the sensor parameters are not usable");
@@ -1068,7 +1138,7 @@ class RadarSimulator {
   }
 
   void simulate_azimuth(const MotionState& state, double alpha, double chirp, double gain,
-                        double streak, Rng* rng, float* out) {
+                        double streak, Rng* rng, float* power) {
     const int n_bins = sensor_.bins;
     const int k_rays = options_.sub_rays;
     const std::size_t padded = static_cast<std::size_t>(n_bins + 2 * psf_half_);
@@ -1174,7 +1244,7 @@ class RadarSimulator {
       add_ground(state, alpha, R, origin,
                  doppler_shift(Eigen::Vector2d(std::cos(alpha), std::sin(alpha))), gain);
 
-    finish_row(gain, streak + phase_noise_ * row_raw_power_, rng, out);
+    finish_row(gain, streak + phase_noise_ * row_raw_power_, rng, power);
   }
 
   // Ground returns of the tilted beam (M6) along the beam axis, sampled every 1 % of range (at
@@ -1223,9 +1293,88 @@ class RadarSimulator {
     }
   }
 
-  // Noise + clutter speckle, range point-spread, gain and the log law for one azimuth. Float
-  // arrays and branch-free loops so that the compiler vectorises all but the random draws.
-  void finish_row(double gain, double streak, Rng* rng, float* out) {
+  float* power_of_row(int n) {
+    return scan_power_.data() + static_cast<std::size_t>(n) * sensor_.bins;
+  }
+
+  // The fixed parts of (M9): the ripple r(m) (a linear gain) and the leakage L(m) [power].
+  void build_receiver_artefacts() {
+    const int n_bins = sensor_.bins;
+    ripple_.assign(n_bins, 1.0f);
+    leakage_.assign(n_bins, 0.0f);
+    const std::uint64_t ripple_seed = seed_ ^ 0x72697070'6c65ULL;  // one radar, one ripple
+    for (int m = 0; m < n_bins; ++m) {
+      if (options_.range_ripple_db > 0)
+        ripple_[m] = static_cast<float>(db_to_power(
+            options_.range_ripple_db * detail::value_noise_1d(ripple_seed, m / options_.range_ripple_bins)));
+      const double excess = sensor_.range_of_bin(m) - options_.leakage_peak_m;
+      const double shape = excess <= 0 ? std::exp(-0.5 * excess * excess / (0.1 * 0.1))
+                                       : std::exp(-excess / options_.leakage_decay_m);
+      if (options_.leakage_db > -300)
+        leakage_[m] = static_cast<float>(db_to_power(options_.leakage_db) * shape);
+    }
+    sidelobe_level_ = options_.range_sidelobe_db > -300 ? db_to_power(options_.range_sidelobe_db) : 0;
+    azimuth_sidelobe_ =
+        options_.azimuth_sidelobe_db > -300 ? db_to_power(options_.azimuth_sidelobe_db) : 0;
+  }
+
+  // (M9) on the pre-log power of every row P_n(m): azimuth sidelobes (same-chirp rows), range
+  // sidelobes (both in the order the antenna and the FFT apply them), then the fixed ripple and
+  // leakage of the receiver.
+  void add_receiver_artefacts(const ScanImagef& scan) {
+    const int n_az = sensor_.azimuths, n_bins = sensor_.bins;
+    if (azimuth_sidelobe_ > 0 && n_az > 2) {
+      // P'_n = P_n + a sum_k rho^(k-1) (P_{n-kq} + P_{n+kq}), q = 2 with alternating chirps: the
+      // rows that see the sidelobe with the chirp it was sent with (the scan wraps around).
+      const int step = sensor_.alternating_chirp ? 2 : 1;
+      sidelobe_copy_ = scan_power_;
+      for (int n = 0; n < n_az; ++n) {
+        float* out = power_of_row(n);
+        double weight = azimuth_sidelobe_;
+        for (int k = 1; k <= 4; ++k, weight *= options_.azimuth_sidelobe_decay) {
+          const float w = static_cast<float>(weight);
+          const float* a = sidelobe_copy_.data() +
+                           static_cast<std::size_t>(((n - k * step) % n_az + n_az) % n_az) * n_bins;
+          const float* b =
+              sidelobe_copy_.data() + static_cast<std::size_t>((n + k * step) % n_az) * n_bins;
+          for (int m = 0; m < n_bins; ++m) out[m] += w * (a[m] + b[m]);
+        }
+      }
+    }
+    const float decay = static_cast<float>(std::exp(-1.0 / options_.range_sidelobe_bins));
+    const float level = static_cast<float>(sidelobe_level_);
+    const float up_leak = static_cast<float>(db_to_power(options_.leakage_up_chirp_db));
+    const float saturation = static_cast<float>(db_to_power(options_.saturation_db));
+    skirt_.resize(n_bins);
+    excess_.resize(n_bins);
+    for (int n = 0; n < n_az; ++n) {
+      float* p = power_of_row(n);
+      if (level > 0) {
+        // s * max(0, P - P_sat) by two first-order recursions: sum_{k >= 1} e^(-k / L) (E(m - k) +
+        // E(m + k)), E the excess.
+        for (int m = 0; m < n_bins; ++m) excess_[m] = std::max(0.0f, p[m] - saturation);
+        float acc = 0;
+        for (int m = 0; m < n_bins; ++m) {
+          skirt_[m] = acc;
+          acc = decay * (acc + excess_[m]);
+        }
+        acc = 0;
+        for (int m = n_bins - 1; m >= 0; --m) {
+          skirt_[m] += acc;
+          acc = decay * (acc + excess_[m]);
+        }
+        for (int m = 0; m < n_bins; ++m) p[m] += level * skirt_[m];
+      }
+      const bool up = sensor_.alternating_chirp && scan.up_chirp[n];
+      const float leak = static_cast<float>(gain_[n]) * (up ? up_leak : 1.0f);
+      for (int m = 0; m < n_bins; ++m) p[m] = ripple_[m] * p[m] + leak * leakage_[m];
+    }
+  }
+
+  // Noise + clutter speckle, range point-spread and gain for one azimuth, into its pre-log power
+  // row. Float arrays and branch-free loops so that the compiler vectorises all but the random
+  // draws.
+  void finish_row(double gain, double streak, Rng* rng, float* power) {
     const int n_bins = sensor_.bins;
     const int taps = 2 * psf_half_ + 1;
     // Pre-filter variance per bin: what the PSF (energy psf_energy_) turns into the noise floor,
@@ -1234,7 +1383,6 @@ class RadarSimulator {
     const float b = static_cast<float>((n_thermal_ * gain + streak) / psf_energy_);
     const float* floor_row = floor_row_.data();
     const float* clutter = clutter_.data();
-    float* power = power_row_.data();
     conv_re_.assign(n_bins, 0.0f);
     float* cr = conv_re_.data();
     if (options_.speckle) {
@@ -1277,11 +1425,6 @@ class RadarSimulator {
       }
       for (int m = 0; m < n_bins; ++m) power[m] = cr[m];
     }
-    // value = units * 10 log10(P) = units * (10 log10 2) log2(P), rounded and saturated.
-    const double units = options_.output_units_per_db * static_cast<double>(1u << (bits_ - 8));
-    const float k = static_cast<float>(units * 3.0102999566398120);
-    const float top = static_cast<float>((1u << bits_) - 1u);
-    detail::quantise_log(power, out, n_bins, k, top);
   }
 
   static constexpr int kBuckets = 1440;  // 0.25 deg
@@ -1313,7 +1456,9 @@ class RadarSimulator {
   std::vector<std::vector<Event>> events_;
   std::vector<Event> leg_hits_;
   std::vector<Eigen::Vector2d> slab_dir_radar_;
-  std::vector<float> clutter_, floor_row_, noise_profile_, power_row_;
+  std::vector<float> clutter_, floor_row_, noise_profile_;
+  std::vector<float> scan_power_, sidelobe_copy_, skirt_, excess_, ripple_, leakage_;  // (M9)
+  double sidelobe_level_ = 0, azimuth_sidelobe_ = 0;
   std::vector<float> re_, im_, pw_, conv_re_, conv_im_;
   std::vector<std::uint64_t> random_bits_;
 };
