@@ -409,6 +409,52 @@ TEST(DopplerVelocity, RealRas6FrameIsNearlyStationary) {
   EXPECT_NEAR(flipped.velocity.y(), -e.velocity.y(), 2e-3);
 }
 
+// The real frame's lateral -0.2 m/s (issue 16, point 7): a range offset between the chirps does
+// it. Its returns are not spread evenly around the radar, so a shift common to all rows of one
+// chirp fits best as a velocity towards where most returns are. Moving the up-chirp rows out by
+// 1.5 bins (6.6 cm) leaves (0.02, -0.01) m/s: standing still. Rotating them by up to a row
+// (0.9 deg) changes nothing. So the frame is consistent with a radar standing still whose up- and
+// down-chirp ranges differ by 1.5 bins; one frame cannot tell that from a real 0.2 m/s sideways.
+TEST(DopplerVelocity, RealRas6FramesLateralIsAChirpRangeOffset) {
+  const ScanImagef raw = read_polar_png(test::real_ras6_frame());
+  auto velocity = [](const ScanImagef& s) {
+    DopplerTermOptions options;
+    const PreprocessOptions wide =
+        doppler_preprocess_options(PreprocessOptions{}, s.sensor, kDopplerWindowMarginM, &options);
+    const DopplerVelocity e =
+        estimate_doppler_velocity(DopplerTerm<float>(preprocess_scan(s, wide), s, DopplerOptions{}, options));
+    EXPECT_TRUE(e.ok) << e.reason;
+    return e.velocity;
+  };
+  const Eigen::Vector2d as_recorded = velocity(raw);
+  EXPECT_NEAR(as_recorded.y(), -0.208, 0.02);
+  auto up_rows_moved = [&](double bins) {
+    ScanImagef s = raw;
+    for (int n = 0; n < s.azimuths(); ++n) {
+      if (!s.up_chirp[n]) continue;
+      const Eigen::VectorXf row = s.intensity.row(n).transpose();
+      for (int m = 0; m < s.bins(); ++m) {
+        const double x = m - bins;
+        const int j = static_cast<int>(std::floor(x));
+        const float f = static_cast<float>(x - j);
+        s.intensity(n, m) = j >= 0 && j + 1 < s.bins() ? (1 - f) * row[j] + f * row[j + 1] : 0.0f;
+      }
+    }
+    return velocity(s);
+  };
+  const Eigen::Vector2d moved = up_rows_moved(1.5);
+  std::printf("real RAS6 frame: v = (%+.3f, %+.3f) m/s as recorded, (%+.3f, %+.3f) with the up-chirp "
+              "rows 1.5 bins further out\n",
+              as_recorded.x(), as_recorded.y(), moved.x(), moved.y());
+  EXPECT_LT(moved.norm(), 0.04);
+  // The lateral component follows the offset: about -0.13 m/s per bin.
+  EXPECT_LT(up_rows_moved(1.0).y(), up_rows_moved(2.0).y() - 0.1);
+  ScanImagef rotated = raw;
+  for (int n = 0; n < rotated.azimuths(); ++n)
+    if (rotated.up_chirp[n]) rotated.angle[n] += static_cast<float>(0.9 * M_PI / 180);
+  EXPECT_NEAR(velocity(rotated).y(), as_recorded.y(), 0.01);
+}
+
 // ---------------------------------------------------------------------------------------------
 #ifdef DRTR_PROGRAM
 using test::quote;
