@@ -454,7 +454,7 @@ class SmoothedScan {
     }
 
     mark_tiles();
-    convert_tiles(weight, options_.fill_unseen ? Scalar(1) / scale_ : weight);
+    convert_tiles(weight, Scalar(1) / scale_);
     ++inserted_;
     content_ = content_.united(refresh_blur());
     // (S9)
@@ -918,8 +918,10 @@ class SmoothedScan {
   }
 
   // (S3), (S4) on the marked tiles, U += weight I_cart (S2); lists the tiles that changed.
-  // (S2) with weight `weight` on seen pixels and `fresh` on the others ((S1'): 1 / s).
+  // (S2) with weight `weight`; with fill_unseen, pixels not seen yet take `fresh` I instead
+  // ((S1'): fresh = 1 / s).
   void convert_tiles(Scalar weight, Scalar fresh) {
+    const bool fill = options_.fill_unseen;
     changed_tiles_.clear();
     if (!tile_box_.valid()) return;
     const detail::ScanToWindow<Scalar>& ctx = context_;
@@ -953,7 +955,7 @@ class SmoothedScan {
               if (first_row) previous_start = n;
               first_row = false;
             }
-            if (seen[j]) {
+            if (seen[j] || !fill) {
               u[j] += weight * value;  // (S2); adding 0 leaves U as it was
               any = any || value != Scalar(0);
             } else {
